@@ -1,0 +1,59 @@
+"""The ``dcaf-extract`` command line.
+
+Each subcommand lives in its own module under :mod:`dcaf_extract.commands`
+and provides ``add_parser(subparsers)``; the module is imported only when
+its subcommand runs, so ``--help`` stays fast.
+"""
+
+import argparse
+import importlib
+import sys
+
+from . import __version__
+
+__all__ = ["main", "SUBCOMMANDS"]
+
+#: subcommand name -> (module under dcaf_extract.commands, one-line help)
+SUBCOMMANDS = {
+    "info": ("info", "summarise a directory of snapshots"),
+    "synth": ("synth", "write a synthetic STARFORGE or TORCH snapshot series"),
+    "run": ("run", "extract gas and birth parameter tables from a snapshot series"),
+}
+
+
+def build_parser():
+    """The argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="dcaf-extract",
+        description="D-CAF extraction: parameter tables from STARFORGE / TORCH snapshots.",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_text) in SUBCOMMANDS.items():
+        _load(module).add_parser(sub, name, help_text)
+    return parser
+
+
+def _load(module):
+    return importlib.import_module(f"dcaf_extract.commands.{module}")
+
+
+def main(argv=None):
+    """Entry point; returns the process exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(args.handler(args) or 0)
+    except KeyboardInterrupt:
+        print("dcaf-extract: interrupted; finished results are kept", file=sys.stderr)
+        return 130
+    except (ValueError, OSError) as exc:  # user-facing errors: one clear line
+        print(f"dcaf-extract {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of ``dcaf-extract``, one module each."""

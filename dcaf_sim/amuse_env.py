@@ -1,0 +1,99 @@
+"""The one place that prepares AMUSE: OpenMPI as root, the worker channel, citations.
+
+Import this module (or call :func:`configure_amuse_environment`) before any
+``amuse`` import that may start a worker. It never imports AMUSE itself at
+import time.
+
+- OpenMPI refuses to start as root unless ``OMPI_ALLOW_RUN_AS_ROOT`` and
+  ``OMPI_ALLOW_RUN_AS_ROOT_CONFIRM`` are set; as root (CI, containers) they are
+  set here, unless the user set them already.
+- The worker channel defaults to ``sockets``: the ``mpi`` channel busy-polls
+  (about 25x the system CPU for the same wall time) and cannot spawn workers
+  inside Dask worker processes. ``DCAF_AMUSE_CHANNEL=mpi`` overrides.
+- AMUSE prints a citation notice when the interpreter exits; D-CAF silences
+  it and offers the same references through :func:`citations`
+  (``dcaf-sim cite``).
+"""
+
+import os
+
+__all__ = [
+    "DEFAULT_CHANNEL",
+    "configure_amuse_environment",
+    "worker_channel",
+    "silence_citation_banner",
+    "citations",
+]
+
+#: AMUSE channel used to talk to community-code workers unless overridden.
+DEFAULT_CHANNEL = "sockets"
+
+_ROOT_VARIABLES = ("OMPI_ALLOW_RUN_AS_ROOT", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM")
+
+
+def configure_amuse_environment():
+    """Set the OpenMPI root variables when running as root; idempotent."""
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        for name in _ROOT_VARIABLES:
+            os.environ.setdefault(name, "1")
+
+
+def worker_channel():
+    """The AMUSE ``channel_type`` for new workers: $DCAF_AMUSE_CHANNEL or sockets."""
+    channel = os.environ.get("DCAF_AMUSE_CHANNEL", DEFAULT_CHANNEL)
+    if channel not in ("sockets", "mpi"):
+        raise ValueError(f"DCAF_AMUSE_CHANNEL must be 'sockets' or 'mpi', got {channel!r}")
+    return channel
+
+
+def silence_citation_banner():
+    """Stop AMUSE from printing its citation notice at interpreter exit."""
+    from amuse.support.literature import TrackLiteratureReferences
+
+    TrackLiteratureReferences.suppress_output()
+
+
+def citations(code_classes=None):
+    """The AMUSE literature references (text) for the given community-code classes.
+
+    Parameters
+    ----------
+    code_classes : iterable of classes, optional
+        AMUSE interface classes (e.g. ``ph4Interface``, which carry the
+        references); default: ph4, and PeTar where installed. Nothing is started.
+    """
+    from amuse.support.literature import TrackLiteratureReferences
+
+    if code_classes is None:
+        code_classes = [
+            cls for module in ("amuse.community.ph4.interface", "amuse.community.petar.interface")
+            if (cls := _interface_class(module)) is not None
+        ]
+    tracker = TrackLiteratureReferences.default()
+    for cls in code_classes:
+        tracker.register_class(cls)
+    return tracker.all_literature_references_string()
+
+
+def _interface_class(module_name):
+    """The community-code interface class (the one with references) of a module, or None."""
+    import importlib
+
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError:
+        return None
+    from amuse.support.literature import LiteratureReferencesMixIn
+
+    for value in vars(module).values():
+        if (
+            isinstance(value, type)
+            and value.__module__ == module_name
+            and issubclass(value, LiteratureReferencesMixIn)
+            and value.__name__.lower().endswith("interface")
+        ):
+            return value
+    return None
+
+
+configure_amuse_environment()

@@ -1,0 +1,1 @@
+"""Subcommands of ``dcaf-sim``, one module each."""

@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# One idempotent set-up step for D-CAF on Debian/Ubuntu (or any machine with
+# OpenMPI already installed): installs the Debian packages the AMUSE workers
+# need when missing (as root; otherwise prints the command and stops),
+# creates .venv beside this repository and installs the project with its
+# extras and the dev group. A second run finishes in seconds.
+#
+# Environment: DCAF_VENV (default <repo>/.venv), DCAF_EXTRAS (default
+# "hpc,notebooks"; add petar on a machine with internet), PYTHON (default
+# python3).
+set -euo pipefail
+
+repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+venv=${DCAF_VENV:-$repo/.venv}
+extras=${DCAF_EXTRAS:-hpc,notebooks}
+python=${PYTHON:-python3}
+debs=(libopenmpi-dev openmpi-bin)
+
+say() { printf 'dcaf-setup: %s\n' "$*" >&2; }
+
+# 1. OpenMPI (AMUSE workers are MPI programs; mpi4py and ph4 compile against it).
+if ! command -v mpicc >/dev/null 2>&1 || ! command -v mpiexec >/dev/null 2>&1; then
+    if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
+        say "installing ${debs[*]} (Debian packages)"
+        export DEBIAN_FRONTEND=noninteractive
+        apt-get update -qq
+        apt-get install -y -qq --no-install-recommends "${debs[@]}" >/dev/null
+    else
+        say "OpenMPI is missing. Install it first, then run this again:"
+        say "    sudo apt-get update && sudo apt-get install -y ${debs[*]}"
+        exit 1
+    fi
+fi
+
+# 2. The virtual environment and the project (editable, so a checkout's edits apply).
+stamp="$venv/.dcaf-setup-stamp"
+want=$(cat "$repo/pyproject.toml" "$repo/scripts/setup.sh" | sha256sum | cut -d' ' -f1)-$extras
+if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] \
+   && "$venv/bin/python" -c "import dcaf_sim, dcaf_extract, amuse.community.ph4" 2>/dev/null; then
+    say "environment up to date ($venv)"
+    exit 0
+fi
+if [ ! -x "$venv/bin/python" ]; then
+    say "creating $venv"
+    "$python" -m venv "$venv"
+fi
+say "installing D-CAF with extras [$extras] and the dev group (first time: a few minutes; ph4 compiles)"
+"$venv/bin/python" -m pip install -q --upgrade "pip>=25.1"
+"$venv/bin/python" -m pip install -q -e "$repo[$extras]" --group "$repo/pyproject.toml:dev"
+echo "$want" > "$stamp"
+say "done: $venv"
