@@ -11,7 +11,7 @@ import sys
 
 from . import __version__
 
-__all__ = ["main", "SUBCOMMANDS"]
+__all__ = ["SUBCOMMANDS", "main"]
 
 #: subcommand name -> (module under dcaf_extract.commands, one-line help)
 SUBCOMMANDS = {

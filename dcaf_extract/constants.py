@@ -5,7 +5,7 @@ Lengths are pc, masses Msun, velocities km/s, times Myr, specific energies
 conversions happen once, at the edges (readers, writers, the AMUSE boundary).
 """
 
-__all__ = ["G_PC_KMS2_PER_MSUN", "MYR_PER_PC_PER_KMS", "KMS_PER_PC_PER_MYR"]
+__all__ = ["G_PC_KMS2_PER_MSUN", "KMS_PER_PC_PER_MYR", "MYR_PER_PC_PER_KMS"]
 
 #: Gravitational constant in pc (km/s)^2 / Msun (SPEC units section).
 G_PC_KMS2_PER_MSUN = 4.30091e-3

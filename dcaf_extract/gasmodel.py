@@ -18,8 +18,8 @@ from . import plummer
 __all__ = [
     "DEFAULT_F_CAL",
     "TwoPhaseGasModel",
-    "radius_at_peak",
     "collapse_timescale",
+    "radius_at_peak",
 ]
 
 #: Calibration shell of the paper: the initial 10% gas Lagrangian radius.
@@ -37,9 +37,7 @@ def radius_at_peak(r_cal, f_cal, f_ret_max):
     """
     x = f_cal * f_ret_max
     if not 0.0 < x < 1.0:
-        raise ValueError(
-            f"f_cal * F_ret_max must lie in (0, 1), got {f_cal} * {f_ret_max} = {x}"
-        )
+        raise ValueError(f"f_cal * F_ret_max must lie in (0, 1), got {f_cal} * {f_ret_max} = {x}")
     return r_cal * np.sqrt(x ** (-2.0 / 3.0) - 1.0)
 
 

@@ -14,9 +14,9 @@ __all__ = [
     "density",
     "enclosed_fraction",
     "enclosed_mass",
-    "potential",
     "gravity",
     "lagrangian_radius",
+    "potential",
     "sample_positions",
     "velocity_dispersion_1d",
 ]

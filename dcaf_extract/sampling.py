@@ -13,11 +13,11 @@ from . import plummer
 __all__ = [
     "KROUPA_BREAKS_MSUN",
     "KROUPA_SLOPES",
+    "dispersion_profile",
+    "sample_birth_times_uniform",
+    "sample_birth_velocities",
     "sample_kroupa_masses",
     "sample_masses_to_total",
-    "dispersion_profile",
-    "sample_birth_velocities",
-    "sample_birth_times_uniform",
 ]
 
 #: Kroupa (2002) mass breaks in Msun for the 0.08-150 Msun range of the paper.
@@ -48,8 +48,10 @@ def sample_kroupa_masses(n, rng, *, breaks=KROUPA_BREAKS_MSUN, slopes=KROUPA_SLO
     for k in range(1, len(slopes)):
         coeff[k] = coeff[k - 1] * breaks[k] ** (slopes[k] - slopes[k - 1])
     weights = np.array(
-        [_powerlaw_integral(c, a, lo, hi) for c, a, lo, hi in
-         zip(coeff, slopes, breaks[:-1], breaks[1:], strict=True)]
+        [
+            _powerlaw_integral(c, a, lo, hi)
+            for c, a, lo, hi in zip(coeff, slopes, breaks[:-1], breaks[1:], strict=True)
+        ]
     )
     segment = rng.choice(len(slopes), size=n, p=weights / weights.sum())
     u = rng.uniform(size=n)

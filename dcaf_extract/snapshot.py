@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["GasData", "StarData", "Snapshot", "SnapshotError"]
+__all__ = ["GasData", "Snapshot", "SnapshotError", "StarData"]
 
 
 class SnapshotError(ValueError):

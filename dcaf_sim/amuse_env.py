@@ -19,10 +19,10 @@ import os
 
 __all__ = [
     "DEFAULT_CHANNEL",
-    "configure_amuse_environment",
-    "worker_channel",
-    "silence_citation_banner",
     "citations",
+    "configure_amuse_environment",
+    "silence_citation_banner",
+    "worker_channel",
 ]
 
 #: AMUSE channel used to talk to community-code workers unless overridden.
@@ -66,7 +66,8 @@ def citations(code_classes=None):
 
     if code_classes is None:
         code_classes = [
-            cls for module in ("amuse.community.ph4.interface", "amuse.community.petar.interface")
+            cls
+            for module in ("amuse.community.ph4.interface", "amuse.community.petar.interface")
             if (cls := _interface_class(module)) is not None
         ]
     tracker = TrackLiteratureReferences.default()

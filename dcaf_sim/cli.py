@@ -12,7 +12,7 @@ import sys
 from . import __version__
 from .amuse_env import configure_amuse_environment
 
-__all__ = ["main", "SUBCOMMANDS"]
+__all__ = ["SUBCOMMANDS", "main"]
 
 #: subcommand name -> (module under dcaf_sim.commands, one-line help)
 SUBCOMMANDS = {
@@ -20,6 +20,7 @@ SUBCOMMANDS = {
     "show": ("show", "summarise a RUN.h5"),
     "analyze": ("analyze", "measure expansion, dispersions and bound fraction of a RUN.h5"),
     "grid": ("grid", "expand and run a grid of models on Dask"),
+    "demo": ("demo", "run the whole pipeline on built-in synthetic data"),
     "cite": ("cite", "print the references of the codes used (AMUSE and its community codes)"),
 }
 

@@ -1,0 +1,51 @@
+"""The two-phase gas model of SPEC 1.4."""
+
+import numpy as np
+import pytest
+
+from dcaf_extract import plummer
+from dcaf_extract.gasmodel import TwoPhaseGasModel
+
+
+def model(**kw):
+    base = dict(M0=1.0e4, R_pl0=4.0, t_ge=3.0, F_ret_max=2.5, t_exp=1.5)
+    base.update(kw)
+    return TwoPhaseGasModel(**base)
+
+
+def test_peak_retention_at_the_calibration_shell_equals_f_ret_max():
+    m = model()
+    assert m.retention(m.t_ge, m.f_cal) == pytest.approx(2.5, rel=1e-12)
+    assert m.retention(m.t0, [0.05, 0.5, 0.9]) == pytest.approx(np.ones(3), rel=1e-12)
+    # the radius is continuous at t_ge and shrinks as sqrt(1 - t/tau_col) before it
+    assert m.scale_radius(m.t_ge) == pytest.approx(m.R_pl_ge)
+    assert m.scale_radius(m.t_ge + 1e-9) == pytest.approx(m.R_pl_ge, rel=1e-8)
+    t = 1.2
+    assert m.scale_radius(t) == pytest.approx(4.0 * np.sqrt(1 - t / m.tau_col))
+
+
+def test_expansion_is_exponential_after_t_ge():
+    m = model()
+    ratio = m.scale_radius(m.t_ge + 3.0) / m.scale_radius(m.t_ge + 1.5)
+    assert ratio == pytest.approx(np.e, rel=1e-12)
+    assert m.mass(10.0) == pytest.approx(1.0e4)
+
+
+def test_r_cal_is_the_onset_ten_percent_radius():
+    m = model()
+    assert plummer.enclosed_fraction(m.r_cal, m.R_pl0) == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("M0", -1.0, "M0"),
+        ("t_exp", 0.0, "t_exp"),
+        ("F_ret_max", 0.5, "F_ret_max"),
+        ("F_ret_max", 12.0, "f_cal"),
+        ("t_ge", -1.0, "t_ge"),
+    ],
+)
+def test_bad_parameters_are_named(field, value, message):
+    with pytest.raises(ValueError, match=message):
+        model(**{field: value})

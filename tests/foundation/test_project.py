@@ -1,0 +1,77 @@
+"""The project's own promises: the README's commands, the CLIs' --help/--version, quiet exit."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import dcaf_extract
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = Path(sys.executable).parent
+
+
+def readme_command(label):
+    """The command in the README's fenced block right after the ``<!-- label -->`` marker."""
+    text = (ROOT / "README.md").read_text()
+    match = re.search(rf"<!-- {label} -->\s*```(?:bash|sh)?\n(.+?)\n```", text, re.S)
+    assert match, f"README.md has no <!-- {label} --> command block"
+    return match.group(1).strip()
+
+
+def test_ci_runs_the_readme_test_command_verbatim():
+    command = readme_command("test-command")
+    ci_lines = [
+        line.strip()
+        for line in (ROOT / ".ci" / "run").read_text().splitlines()
+        if line.strip() and not line.lstrip().startswith("#")
+    ]
+    assert command in ci_lines
+
+
+def test_readme_demo_command_uses_the_setup_step():
+    assert readme_command("demo-command").startswith("bash scripts/setup.sh && ")
+
+
+@pytest.mark.parametrize("tool", ["dcaf-extract", "dcaf-sim"])
+def test_cli_version_and_help(tool):
+    out = subprocess.run([BIN / tool, "--version"], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == f"{tool} {dcaf_extract.__version__}"
+    out = subprocess.run([BIN / tool, "--help"], capture_output=True, text=True, check=True)
+    assert "usage:" in out.stdout and "COMMAND" in out.stdout
+
+
+@pytest.mark.amuse
+def test_cite_prints_references_once_and_exit_is_quiet():
+    out = subprocess.run([BIN / "dcaf-sim", "cite"], capture_output=True, text=True, check=True)
+    assert "AMUSE-ph4" in out.stdout
+    # AMUSE's own exit banner would repeat the list: it must not
+    assert out.stdout.count("DOI:10.5281/zenodo.1435860") == 1
+    assert "Please cite any relevant articles" not in out.stdout
+
+
+@pytest.mark.amuse
+def test_amuse_worker_starts_as_root_without_user_settings(tmp_path):
+    """A fresh interpreter without OMPI_* variables starts ph4 and exits quietly."""
+    script = (
+        "from dcaf_sim import amuse_env\n"
+        "from amuse.community.ph4 import Ph4\n"
+        "code = Ph4(channel_type=amuse_env.worker_channel())\n"
+        "print('started', code.get_name_of_current_state())\n"
+        "code.stop()\n"
+        "amuse_env.silence_citation_banner()\n"
+    )
+    env = {k: v for k, v in __import__("os").environ.items() if not k.startswith("OMPI_")}
+    out = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith("started")
+    assert "cite" not in out.stdout
