@@ -36,7 +36,7 @@ fi
 stamp="$venv/.dcaf-setup-stamp"
 want=$(cat "$repo/pyproject.toml" "$repo/scripts/setup.sh" | sha256sum | cut -d' ' -f1)-$extras
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] \
-   && "$venv/bin/python" -c "import dcaf_sim, dcaf_extract, amuse.community.ph4" 2>/dev/null; then
+   && "$venv/bin/python" -c "import dcaf_sim, dcaf_extract, amuse.community.ph4" >/dev/null 2>&1; then
     say "environment up to date ($venv)"
     exit 0
 fi
