@@ -1,0 +1,523 @@
+"""Running a grid on Dask: one task per realization, resumable, with retries.
+
+Each :class:`dcaf_sim.grid.Task` becomes one Dask task that
+
+1. returns at once if ``OUTDIR/<task.output>`` is a complete run file
+   (root attribute ``complete`` true: a finished realization is never
+   recomputed);
+2. otherwise calls the task function ``(config_dict, output_path)`` (default
+   :func:`run_realization`, i.e. :func:`dcaf_sim.run.run_model`, which resumes
+   from its own checkpoint);
+3. measures the run file with the analyse function (default
+   :func:`dcaf_sim.analysis.analyze_run`) and caches the result next to it in
+   ``<realization>.json`` (reused while newer than the run file).
+
+Failed tasks are retried up to ``retries`` times by Dask and reported; a
+killed grid, run again on the same OUTDIR, resumes: complete realizations are
+kept, the rest run again (the runner resumes from its checkpoint). Results:
+``OUTDIR/grid_results.ecsv`` (one row per realization: model parameters,
+seed, status, measurements) and ``OUTDIR/grid_summary.ecsv`` (per model: mean
+and standard deviation over the complete realizations), with provenance in the
+table meta; ``OUTDIR/grid.json`` records the expanded grid.
+
+Clusters (:func:`start_cluster`): a Dask ``LocalCluster`` (processes, one
+thread each) by default, a running scheduler by address, or a batch cluster
+through dask-jobqueue (``SLURMCluster``, ``PBSCluster``) whose job scripts
+export the OpenMPI run-as-root variables and use this interpreter. AMUSE
+workers inside Dask workers must use the ``sockets`` channel (FACTS), which
+:mod:`dcaf_sim.amuse_env` makes the default.
+"""
+
+import datetime
+import json
+import logging
+import math
+import os
+import platform
+import socket
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "GridReport",
+    "analyze_cached",
+    "is_complete",
+    "run_grid",
+    "run_realization",
+    "start_cluster",
+    "synthetic_analyze",
+    "synthetic_task",
+    "write_tables",
+]
+
+log = logging.getLogger(__name__)
+
+RESULTS_FILE = "grid_results.ecsv"
+SUMMARY_FILE = "grid_summary.ecsv"
+
+
+def is_complete(path):
+    """True when ``path`` is an HDF5 run file whose root attribute ``complete`` is true."""
+    path = Path(path)
+    if not path.is_file():
+        return False
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            return bool(f.attrs.get("complete", False))
+    except OSError:  # truncated or being written
+        return False
+
+
+def run_realization(config, output_path):
+    """Default task function: :func:`dcaf_sim.run.run_model` on ``config`` (a dict)."""
+    import dcaf_sim.amuse_env  # noqa: F401  (OpenMPI root variables in this worker)
+    from dcaf_sim.config import RunConfig
+    from dcaf_sim.run import run_model
+
+    return run_model(RunConfig.from_dict(config), output_path)
+
+
+def _default_analyze(path):
+    from dcaf_sim.analysis import analyze_run
+
+    return analyze_run(path).to_dict()
+
+
+def _atomic_write_text(path, text):
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def analyze_cached(run_path, analyze=None):
+    """Measurements of a complete run file, cached in ``<run>.json`` beside it."""
+    run_path = Path(run_path)
+    cache = run_path.with_suffix(".json")
+    if cache.is_file() and cache.stat().st_mtime >= run_path.stat().st_mtime:
+        try:
+            return json.loads(cache.read_text())
+        except ValueError:
+            pass
+    result = (analyze or _default_analyze)(run_path)
+    _atomic_write_text(cache, json.dumps(result, default=_json_default))
+    return result
+
+
+def _json_default(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"not JSON serialisable: {type(x)}")
+
+
+def _execute(config, output_path, task_function, analyze):
+    """The body of one Dask task (module level so that workers can unpickle it)."""
+    output_path = Path(output_path)
+    computed = False
+    t_start = time.perf_counter()
+    if not is_complete(output_path):
+        output_path.parent.mkdir(parents=True, exist_ok=True)
+        (task_function or run_realization)(config, output_path)
+        computed = True
+        if not is_complete(output_path):
+            raise RuntimeError(f"task function returned but {output_path} is not complete")
+    elapsed = time.perf_counter() - t_start
+    measurements = analyze_cached(output_path, analyze)
+    return {
+        "computed": computed,
+        "wall_s": elapsed if computed else 0.0,
+        "host": socket.gethostname(),
+        "measurements": measurements,
+    }
+
+
+@dataclass
+class GridReport:
+    """What :func:`run_grid` did.
+
+    Attributes
+    ----------
+    n_tasks : int
+    computed : list of str   keys run in this call
+    skipped : list of str    keys already complete
+    failed : dict            key -> error message (after the retries)
+    results : dict           key -> measurements (complete realizations)
+    wall_s : float
+    """
+
+    n_tasks: int = 0
+    computed: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)
+    failed: dict = field(default_factory=dict)
+    results: dict = field(default_factory=dict)
+    task_wall_s: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+
+    @property
+    def ok(self):
+        """True when every realization is complete."""
+        return not self.failed and len(self.results) == self.n_tasks
+
+
+def start_cluster(
+    *,
+    workers=None,
+    scheduler=None,
+    cluster=None,
+    queue=None,
+    cores=1,
+    memory="2GB",
+    jobs=None,
+    walltime=None,
+    account=None,
+    local_directory=None,
+    extra_prologue=(),
+):
+    """A Dask ``(client, closer)`` for the chosen execution backend.
+
+    Parameters
+    ----------
+    workers : int, optional
+        LocalCluster size (default: ``os.cpu_count()``); one thread per process.
+    scheduler : str, optional
+        Address of a running scheduler (``tcp://host:8786``); overrides the rest.
+    cluster : {"slurm", "pbs"}, optional
+        A dask-jobqueue batch cluster: ``jobs`` jobs of ``cores`` cores (one
+        worker process each, one thread per core... a worker per job), ``memory``
+        per job, on ``queue``, with ``walltime`` and ``account`` if given.
+    """
+    from distributed import Client
+
+    if scheduler:
+        client = Client(scheduler)
+        return client, client.close
+    if cluster:
+        cluster = cluster.lower()
+        try:
+            import dask_jobqueue
+        except ImportError:
+            raise ValueError(
+                f"--cluster {cluster} needs dask-jobqueue: pip install 'dcaf[hpc]'"
+            ) from None
+        classes = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster}
+        if cluster not in classes:
+            raise ValueError(f"--cluster must be one of {sorted(classes)}, got {cluster!r}")
+        prologue = [
+            "export OMPI_ALLOW_RUN_AS_ROOT=1",
+            "export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1",
+            f"export DCAF_AMUSE_CHANNEL={os.environ.get('DCAF_AMUSE_CHANNEL', 'sockets')}",
+            *extra_prologue,
+        ]
+        kwargs = {
+            "cores": int(cores),
+            "processes": int(cores),
+            "memory": memory,
+            "python": sys.executable,
+            "job_script_prologue": prologue,
+        }
+        if queue:
+            kwargs["queue"] = queue
+        if walltime:
+            kwargs["walltime"] = walltime
+        if account:
+            kwargs["account"] = account
+        if local_directory:
+            kwargs["local_directory"] = str(local_directory)
+        batch = classes[cluster](**kwargs)
+        batch.scale(jobs=int(jobs or 1))
+        client = Client(batch)
+
+        def close():
+            client.close()
+            batch.close()
+
+        return client, close
+    from distributed import LocalCluster
+
+    n = int(workers or os.cpu_count() or 1)
+    local = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        local_directory=local_directory,
+    )
+    client = Client(local)
+
+    def close():
+        client.close()
+        local.close()
+
+    return client, close
+
+
+def run_grid(
+    grid, outdir, *, client, task_function=None, analyze=None, retries=0, progress=True, only=None
+):
+    """Run every incomplete realization of ``grid`` on ``client``; write the tables.
+
+    Parameters
+    ----------
+    grid : dcaf_sim.grid.Grid
+    outdir : path
+    client : distributed.Client
+    task_function : callable(config: dict, output_path: Path), optional
+        Writes a complete run file at ``output_path`` (default
+        :func:`run_realization`). Must be importable by the workers.
+    analyze : callable(path) -> dict, optional
+        Measurements of a complete run file (default
+        :func:`dcaf_sim.analysis.analyze_run`).
+    retries : int
+        Extra attempts for a failing task.
+    progress : bool
+        tqdm bar over the realizations (complete ones count as done).
+    only : iterable of str, optional
+        Run just these task keys (``<model>/<realization>``).
+
+    Returns
+    -------
+    GridReport
+    """
+    from distributed import as_completed
+
+    t0 = time.perf_counter()
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    tasks = grid.tasks()
+    if only is not None:
+        only = set(only)
+        tasks = [t for t in tasks if t.key in only]
+    _atomic_write_text(outdir / "grid.json", json.dumps(grid.to_dict(), indent=1))
+    report = GridReport(n_tasks=len(tasks))
+    by_key = {t.key: t for t in tasks}
+    futures = {}
+    for t in tasks:
+        path = outdir / t.output
+        fut = client.submit(
+            _execute,
+            t.config,
+            str(path),
+            task_function,
+            analyze,
+            key=f"dcaf-{grid.name}-{t.key}-{os.getpid()}-{time.time_ns()}",
+            retries=int(retries),
+            pure=False,
+        )
+        futures[fut] = t.key
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(tasks), desc=f"grid {grid.name}", unit="run", file=sys.stderr)
+    try:
+        for fut in as_completed(list(futures)):
+            key = futures[fut]
+            try:
+                out = fut.result()
+            except Exception as exc:
+                report.failed[key] = f"{type(exc).__name__}: {exc}"
+                log.warning("realization %s failed: %s", key, report.failed[key])
+            else:
+                (report.computed if out["computed"] else report.skipped).append(key)
+                report.results[key] = out["measurements"]
+                report.task_wall_s[key] = out["wall_s"]
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(failed=len(report.failed))
+    finally:
+        if bar is not None:
+            bar.close()
+        for fut in futures:
+            fut.cancel()
+        report.wall_s = time.perf_counter() - t0
+        write_tables(grid, [by_key[k] for k in by_key], report, outdir)
+    return report
+
+
+def _provenance(grid, report):
+    from dcaf_sim import __version__
+
+    return {
+        "dcaf_version": __version__,
+        "grid": grid.name,
+        "grid_source": grid.source,
+        "grid_seed": grid.seed,
+        "created_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "host": socket.gethostname(),
+        "python": platform.python_version(),
+        "command": " ".join(sys.argv),
+        "n_tasks": report.n_tasks,
+        "n_complete": len(report.results),
+        "n_failed": len(report.failed),
+        "failed": dict(report.failed),
+    }
+
+
+def _scalar_items(measurements):
+    for k, v in measurements.items():
+        if isinstance(v, bool):
+            yield k, float(v)
+        elif isinstance(v, int | float) and not isinstance(v, bool):
+            yield k, float(v)
+
+
+def write_tables(grid, tasks, report, outdir):
+    """Write ``grid_results.ecsv`` and ``grid_summary.ecsv`` (atomically) into ``outdir``."""
+    from astropy.table import Table
+
+    outdir = Path(outdir)
+    param_keys = [k for k in tasks[0].params if k != "source"] if tasks else []
+    meas_keys = []
+    for m in report.results.values():
+        for k, _ in _scalar_items(m):
+            if k not in meas_keys:
+                meas_keys.append(k)
+    rows = []
+    for t in tasks:
+        m = dict(_scalar_items(report.results.get(t.key, {})))
+        status = (
+            "failed"
+            if t.key in report.failed
+            else "complete"
+            if t.key in report.results
+            else "missing"
+        )
+        rows.append(
+            {
+                "model": t.model,
+                "realization": t.realization,
+                "seed": t.seed,
+                "status": status,
+                "path": t.output,
+                **{k: float(t.params[k]) for k in param_keys},
+                **{k: m.get(k, math.nan) for k in meas_keys},
+            }
+        )
+    names = ["model", "realization", "seed", "status", "path", *param_keys, *meas_keys]
+    results = (
+        Table(rows=[[r[n] for n in names] for r in rows], names=names)
+        if rows
+        else Table(names=names)
+    )
+    prov = _provenance(grid, report)
+    results.meta["provenance"] = prov
+    results.meta["comments"] = [
+        "One row per realization; see dcaf_sim.measure for the "
+        "definitions (units: pc, km/s, Msun, Myr, pc^-3)."
+    ]
+    summary_rows = []
+    for model in dict.fromkeys(t.model for t in tasks):
+        sel = [r for r in rows if r["model"] == model]
+        ok = [r for r in sel if r["status"] == "complete"]
+        row = {
+            "model": model,
+            "n_realizations": len(sel),
+            "n_complete": len(ok),
+            **{k: sel[0][k] for k in param_keys},
+        }
+        for k in meas_keys:
+            vals = np.array([r[k] for r in ok], dtype=float)
+            vals = vals[np.isfinite(vals)]
+            row[f"{k}_mean"] = float(vals.mean()) if len(vals) else math.nan
+            row[f"{k}_std"] = float(vals.std(ddof=1)) if len(vals) > 1 else math.nan
+        summary_rows.append(row)
+    snames = [
+        "model",
+        "n_realizations",
+        "n_complete",
+        *param_keys,
+        *[f"{k}_{s}" for k in meas_keys for s in ("mean", "std")],
+    ]
+    summary = (
+        Table(rows=[[r[n] for n in snames] for r in summary_rows], names=snames)
+        if summary_rows
+        else Table(names=snames)
+    )
+    summary.meta["provenance"] = prov
+    summary.meta["comments"] = [
+        "Per model: mean and sample standard deviation (ddof=1) over the complete realizations."
+    ]
+    for table, name in ((results, RESULTS_FILE), (summary, SUMMARY_FILE)):
+        fd, tmp = tempfile.mkstemp(dir=outdir, prefix=f".{name}.", suffix=".ecsv")
+        os.close(fd)
+        try:
+            table.write(tmp, format="ascii.ecsv", overwrite=True)
+            os.replace(tmp, outdir / name)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+
+
+# --- a cheap pure-python task, for tests and engine benchmarks -------------------------------
+
+
+def synthetic_task(config, output_path):
+    """Stand-in for a run: busy-work, then a small complete HDF5 file.
+
+    Config keys used: ``seed``; ``synthetic`` table with ``seconds`` (CPU time to
+    spend, default 0.05), ``fail_attempts`` (fail this many first attempts,
+    counted in ``<output>.attempts``), ``log`` (a file to which ``start <name>``
+    and ``done <name>`` lines are appended).
+    """
+    import h5py
+
+    output_path = Path(output_path)
+    opts = config.get("synthetic", {})
+    name = config.get("name", output_path.stem)
+    logfile = opts.get("log")
+    if logfile:
+        with open(logfile, "a") as fh:
+            fh.write(f"start {name}\n")
+    fail = int(opts.get("fail_attempts", 0))
+    if fail:
+        counter = output_path.with_suffix(".attempts")
+        n = int(counter.read_text()) if counter.exists() else 0
+        counter.write_text(str(n + 1))
+        if n < fail:
+            raise RuntimeError(f"synthetic failure {n + 1} of {fail} for {name}")
+    deadline = time.process_time() + float(opts.get("seconds", 0.05))
+    x = 0.0
+    while time.process_time() < deadline:
+        x += math.sin(x + 1.0)
+    rng = np.random.default_rng(int(config.get("seed", 0)))
+    fd, tmp = tempfile.mkstemp(
+        dir=output_path.parent, prefix=f".{output_path.name}.", suffix=".tmp"
+    )
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as f:
+            f.attrs["format"] = "dcaf-synthetic"
+            f.attrs["seed"] = int(config.get("seed", 0))
+            f.attrs["value"] = float(rng.normal())
+            f.attrs["config"] = json.dumps(config)
+            f.attrs["complete"] = True
+        os.replace(tmp, output_path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    if logfile:
+        with open(logfile, "a") as fh:
+            fh.write(f"done {name}\n")
+    return output_path
+
+
+def synthetic_analyze(path):
+    """Measurements of a :func:`synthetic_task` file: ``value`` and ``seed_mod``."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return {"value": float(f.attrs["value"]), "seed_mod": float(int(f.attrs["seed"]) % 97)}
