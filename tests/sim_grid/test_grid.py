@@ -1,0 +1,183 @@
+"""Grid expansion: the paper preset, the grid file, seeds, the dry-run CLI."""
+
+import json
+
+import numpy as np
+import pytest
+
+from dcaf_extract.constants import G_PC_KMS2_PER_MSUN as G
+from dcaf_extract.constants import MYR_PER_PC_PER_KMS
+from dcaf_sim import grid
+from dcaf_sim.cli import main as cli_main
+
+
+def test_paper_table2_expands_to_144_models_of_10():
+    g = grid.preset("paper-table2")
+    assert len(g.models) == 144
+    assert g.n_realizations == 1440
+    tasks = g.tasks()
+    assert len(tasks) == 1440
+    assert len({t.key for t in tasks}) == 1440
+    assert len({t.seed for t in tasks}) == 1440
+    assert len({t.output for t in tasks}) == 1440
+    combos = {
+        (
+            m.params["SFE"],
+            m.params["F_ret_max"],
+            m.params["t_exp"] / m.params["t_ff"],
+            m.params["t_ff"],
+        )
+        for m in g.models
+    }
+    assert len(combos) == 144
+    assert {c[0] for c in combos} == {0.05, 0.15, 0.3, 0.5}
+    assert {c[1] for c in combos} == {1.5, 2.5, 4.0}
+    assert {round(c[2], 12) for c in combos} == {0.1, 0.5, 1.0}
+    assert {c[3] for c in combos} == {0.5, 1.0, 3.0, 10.0}
+
+
+def test_table2_relations():
+    for m in grid.preset("paper-table2").models:
+        p = m.params
+        assert p["M_star"] == 1000.0
+        assert p["M_cl"] == pytest.approx(1000.0 / p["SFE"], rel=1e-12)
+        assert p["M0"] == p["M_cl"]
+        assert p["t_ge"] == pytest.approx(p["t_ff"], rel=1e-12)
+        # uniform sphere of M_cl, radius R_cl: free-fall time sqrt(3 pi / (32 G rho)) = t_ff
+        rho = p["M_cl"] / (4.0 / 3.0 * np.pi * p["R_cl"] ** 3)
+        t_ff = np.sqrt(3 * np.pi / (32 * G * rho)) * MYR_PER_PC_PER_KMS
+        assert t_ff == pytest.approx(p["t_ff"], rel=1e-10)
+        assert p["R_pl0"] == pytest.approx(0.6083 * p["R_cl"], rel=2e-4)
+        assert p["R_pl_star"] == pytest.approx(0.5 * p["R_pl0"], rel=1e-12)
+        assert (p["eta_sigma"], p["eta_r"], p["kappa_sigma"], p["t_end"]) == (0.3, 0.5, 1.8, 25.0)
+    # one value by hand: SFE 0.05, t_ff 1 Myr -> M_cl = 2e4 Msun, R_cl = 4.18 pc
+    assert grid.cloud_radius(2.0e4, 1.0) == pytest.approx(4.178, rel=1e-3)
+
+
+def test_seeds_depend_only_on_physics_and_index():
+    g = grid.preset("paper-table2")
+    m = g.models[17]
+    seeds = m.seeds()
+    # the same model alone in another grid file, named differently: same seeds
+    p = m.params
+    g2 = grid.grid_from_dict(
+        {
+            "realizations": 10,
+            "models": [
+                {
+                    "name": "other",
+                    "M_star": 1000.0,
+                    "SFE": p["SFE"],
+                    "F_ret_max": p["F_ret_max"],
+                    "t_ff": p["t_ff"],
+                    "t_ge_over_tff": 1.0,
+                    "t_exp": p["t_exp"],
+                    "eta_sigma": 0.3,
+                    "eta_r": 0.5,
+                    "kappa_sigma": 1.8,
+                    "t_end": 5.0,
+                }
+            ],
+        }
+    )
+    assert g2.models[0].seeds() == seeds
+    assert grid.preset("paper-table2").models[17].seeds() == seeds  # stable re-expansion
+    assert g2.models[0].seeds(base_seed=1) != seeds
+    assert all(0 <= s < 2**63 for s in seeds)
+    assert len(set(seeds)) == 10
+
+
+def test_grid_file_models_product_and_run_table(tmp_path):
+    f = tmp_path / "g.toml"
+    f.write_text(
+        'name = "mine"\nrealizations = 2\n'
+        "[defaults]\nM_star = 200.0\nt_ge_over_tff = 1.0\neta_sigma = 0.3\neta_r = 0.5\n"
+        "kappa_sigma = 1.8\nt_end = 4.0\nF_ret_max = 2.5\n"
+        "[product]\nSFE = [0.1, 0.3]\nt_exp_over_tff = [0.5]\nt_ff = [1.0, 2.0]\n"
+        '[[models]]\nname = "extra"\nSFE = 0.2\nt_exp = 0.3\nt_ff = 1.5\nrealizations = 3\n'
+        '[run]\nintegrator = "ph4"\n[run.stars]\nequal_mass = true\n'
+    )
+    g = grid.load_grid(f)
+    assert [m.realizations for m in g.models] == [2, 2, 2, 2, 3]
+    assert g.models[-1].name == "extra"
+    assert g.models[-1].params["t_exp"] == 0.3
+    t = g.tasks()[-1]
+    assert t.output == "runs/extra/002.h5"
+    assert t.config["integrator"] == "ph4"
+    assert t.config["stars"]["equal_mass"] is True
+    assert t.config["stars"]["M_star"] == 200.0  # merged, not replaced
+    assert t.config["seed"] == t.seed
+
+
+def test_grid_file_errors_name_the_problem(tmp_path):
+    with pytest.raises(ValueError, match="SFE"):
+        grid.grid_from_dict(
+            {
+                "models": [
+                    {
+                        "M_star": 1.0,
+                        "F_ret_max": 2.0,
+                        "t_ff": 1.0,
+                        "t_ge": 1.0,
+                        "t_exp": 1.0,
+                        "eta_sigma": 0.3,
+                        "eta_r": 0.5,
+                        "kappa_sigma": 1.8,
+                    }
+                ]
+            }
+        )
+    with pytest.raises(ValueError, match="unknown parameter"):
+        grid.grid_from_dict({"models": [{"M_star": 1.0, "SFE": 0.1, "bogus": 1}]})
+    with pytest.raises(ValueError, match="no models"):
+        grid.grid_from_dict({"name": "x"})
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = \n")
+    with pytest.raises(ValueError, match=r"bad\.toml"):
+        grid.load_grid(bad)
+
+
+def test_benchmark_model_from_extraction_outdir(tmp_path):
+    from astropy.table import Table
+
+    row = {
+        "F_ret_max": 2.0,
+        "t_ge": 3.0,
+        "t_exp": 1.2,
+        "tau_col": 5.0,
+        "t_ff": 2.5,
+        "M_star": 800.0,
+        "SFE": 0.2,
+        "R_pl0": 3.0,
+        "M0": 4000.0,
+        "R_pl_star": 1.1,
+        "sigma0": 1.0,
+        "kappa_sigma": 1.5,
+        "eta_r": 0.4,
+        "eta_sigma": 0.25,
+        "N_star": 1500,
+    }
+    Table(rows=[list(row.values())], names=list(row)).write(tmp_path / "benchmark.ecsv")
+    f = tmp_path / "g.toml"
+    f.write_text('realizations = 2\n[[benchmarks]]\npath = "."\nname = "sf"\n')
+    m = grid.load_grid(f).models[0]
+    assert m.name == "sf"
+    assert m.params["M0"] == 4000.0 and m.params["R_pl0"] == 3.0
+    assert m.params["t_exp"] == 1.2 and m.params["R_pl_star"] == 1.1
+
+
+def test_dry_run_json_cli(capsys):
+    assert cli_main(["grid", "--preset", "paper-table2", "--dry-run", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["n_models"] == 144 and d["n_realizations"] == 1440
+    m = d["models"][0]
+    for k in ("M_cl", "R_cl", "R_pl0", "M0", "t_ge", "t_exp", "seeds"):
+        assert k in m
+    assert len(m["seeds"]) == 10
+
+
+def test_demo_preset_is_small():
+    g = grid.preset("paper-demo")
+    assert g.n_realizations <= 8
+    assert all(m.params["M_star"] <= 200 for m in g.models)
+    assert all(m.params["t_end"] >= m.params["t_ge"] + 2 * m.params["t_ff"] for m in g.models)
