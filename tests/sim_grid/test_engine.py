@@ -1,0 +1,134 @@
+"""The Dask engine on a cheap synthetic task: tables, resume after a kill, retries."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from astropy.table import Table
+
+from dcaf_sim import engine
+
+sys.path.insert(0, str(Path(__file__).parent))
+from grid_driver import synthetic_grid
+
+DRIVER = Path(__file__).parent / "grid_driver.py"
+
+
+@pytest.fixture(scope="module")
+def client():
+    c, close = engine.start_cluster(workers=2)
+    yield c
+    close()
+
+
+def _lines(log):
+    return Path(log).read_text().split() if Path(log).exists() else []
+
+
+def test_grid_runs_writes_tables_and_skips_complete(tmp_path, client):
+    log = tmp_path / "log"
+    g = synthetic_grid(log, 0.02, realizations=2)
+    rep = engine.run_grid(
+        g,
+        tmp_path / "out",
+        client=client,
+        task_function=engine.synthetic_task,
+        analyze=engine.synthetic_analyze,
+        progress=False,
+    )
+    assert rep.ok and len(rep.computed) == 8 and not rep.skipped
+    res = Table.read(tmp_path / "out" / "grid_results.ecsv")
+    assert len(res) == 8 and set(res["status"]) == {"complete"}
+    assert res.meta["provenance"]["n_complete"] == 8
+    assert list(res["seed"]) == [t.seed for t in g.tasks()]
+    summ = Table.read(tmp_path / "out" / "grid_summary.ecsv")
+    assert len(summ) == 4
+    first = res[res["model"] == summ["model"][0]]
+    assert summ["value_mean"][0] == pytest.approx(np.mean(first["value"]), rel=1e-12)
+    assert summ["value_std"][0] == pytest.approx(np.std(first["value"], ddof=1), rel=1e-12)
+    # second call: nothing recomputed, same results
+    rep2 = engine.run_grid(
+        g,
+        tmp_path / "out",
+        client=client,
+        task_function=engine.synthetic_task,
+        analyze=engine.synthetic_analyze,
+        progress=False,
+    )
+    assert rep2.ok and not rep2.computed and len(rep2.skipped) == 8
+    assert _lines(log).count("start") == 8
+
+
+def test_failing_task_is_retried_then_reported(tmp_path, client):
+    log = tmp_path / "log"
+    g = synthetic_grid(log, 0.0, realizations=1, fail_attempts=2)
+    rep = engine.run_grid(
+        g,
+        tmp_path / "a",
+        client=client,
+        task_function=engine.synthetic_task,
+        analyze=engine.synthetic_analyze,
+        retries=2,
+        progress=False,
+    )
+    assert rep.ok and len(rep.computed) == 4  # third attempt succeeds
+    rep = engine.run_grid(
+        g,
+        tmp_path / "b",
+        client=client,
+        task_function=engine.synthetic_task,
+        analyze=engine.synthetic_analyze,
+        retries=1,
+        progress=False,
+    )
+    assert not rep.ok and len(rep.failed) == 4
+    assert all("synthetic failure 2 of 2" in m for m in rep.failed.values())
+    res = Table.read(tmp_path / "b" / "grid_results.ecsv")
+    assert set(res["status"]) == {"failed"}
+    assert res.meta["provenance"]["n_failed"] == 4
+
+
+def test_killed_grid_resumes_without_recomputing(tmp_path, client):
+    out, log = tmp_path / "out", tmp_path / "log"
+    proc = subprocess.Popen(
+        [sys.executable, str(DRIVER), str(out), str(log), "0.4"],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and _lines(log).count("done") < 4:
+            time.sleep(0.05)
+        assert _lines(log).count("done") >= 4, "driver made no progress"
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the engine and its worker processes
+        proc.wait(timeout=30)
+    text = log.read_text().splitlines()
+    done_before = {line.split()[1] for line in text if line.startswith("done")}
+    assert 4 <= len(done_before) < 12, "kill came too late to test resuming"
+    n_before = len(text)
+    g = synthetic_grid(log, 0.05)
+    rep = engine.run_grid(
+        g,
+        out,
+        client=client,
+        task_function=engine.synthetic_task,
+        analyze=engine.synthetic_analyze,
+        progress=False,
+    )
+    assert rep.ok and len(rep.results) == 12
+    started_after = [
+        line.split()[1]
+        for line in log.read_text().splitlines()[n_before:]
+        if line.startswith("start")
+    ]
+    assert not done_before & set(started_after), "a complete realization was recomputed"
+    assert len(started_after) == len(set(started_after)) == 12 - len(done_before)
+    assert all(engine.is_complete(out / t.output) for t in g.tasks())
+    assert not list(out.rglob(".*.tmp")), "partial files left behind"
