@@ -1,0 +1,284 @@
+"""Stellar birth phase space (SPEC 1.5), pure numpy.
+
+A star's birth record is its position and velocity in the first snapshot
+where its ID appears (:class:`BirthCollector`). From all records:
+
+* R_pl,*: Plummer scale radius of the birth radii, by maximum likelihood on
+  the (number-weighted) radii, p(r) = 3 a^2 r^2 / (r^2 + a^2)^(5/2). The
+  likelihood uses every star with no binning; its stationarity condition
+  2 N = 5 a^2 sum 1 / (r^2 + a^2) has a single root, found by ``brentq``.
+  (A binned density fit depends on the bins and wastes the centre, where
+  few stars but most of the information on a sit.)
+* sigma0, kappa_sigma: sigma_1D(r) = sigma0 (r / R_pl,*)^((2 - kappa_sigma)/2).
+  Default ``method="likelihood"``: each velocity component is Gaussian with
+  that dispersion (the model of SPEC 2.2); for a trial exponent the best
+  sigma0^2 is analytic, leaving a bounded 1-D minimisation. ``"binned"`` fits
+  log sigma in equal-count radial bins by a straight line. On synthetic
+  births with known inputs the likelihood is the more accurate of the two
+  (tests/extract_analysis/test_births.py measures both).
+* eta_r = R_pl,* / R_pl,gas(t0), eta_sigma = sigma0 / sqrt(G M_pl,gas(t0) / R_pl,gas(t0)).
+* t_ff of the gas at t0 by SPEC 1.5: R_cl = R_pl0 / 0.6083, M_cl = M0,
+  t_ff = pi sqrt(R_cl^3 / (8 G M_cl)).
+
+Units: pc, Msun, km/s, Myr.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq, minimize_scalar
+
+from . import plummer
+from .constants import G_PC_KMS2_PER_MSUN, MYR_PER_PC_PER_KMS
+
+__all__ = [
+    "R_PL0_OVER_R_CL",
+    "DEFAULT_DISPERSION_METHOD",
+    "DEFAULT_STARS_PER_BIN",
+    "BirthRecords",
+    "BirthCollector",
+    "fit_plummer_radius",
+    "fit_dispersion_profile",
+    "free_fall_time",
+    "birth_parameters",
+]
+
+#: R_pl0 / R_cl of SPEC 2.4: a Plummer with the half-mass radius of the uniform
+#: sphere of radius R_cl, 0.5^(1/3) / 1.30477 = 0.6083.
+R_PL0_OVER_R_CL = 0.5 ** (1.0 / 3.0) / plummer.HALF_MASS_OVER_SCALE
+#: Default estimator of the dispersion profile.
+DEFAULT_DISPERSION_METHOD = "likelihood"
+#: Stars per equal-count bin for ``method="binned"``.
+DEFAULT_STARS_PER_BIN = 100
+#: Search range of the dispersion exponent p = (2 - kappa_sigma) / 2.
+_EXPONENT_RANGE = (-3.0, 3.0)
+
+
+@dataclass(frozen=True)
+class BirthRecords:
+    """One row per star, in order of first appearance then ID.
+
+    Attributes
+    ----------
+    id : (n,) int64
+    t_birth : (n,) float
+        Birth time, Myr on the clock the collector was given (formation time
+        where the snapshot records one, else the time of first appearance).
+    t_first : (n,) float
+        Time of the first snapshot holding the star, Myr (same clock).
+    mass : (n,) float, Msun
+    position : (n, 3) float, pc, relative to the analysis centre
+    velocity : (n, 3) float, km/s
+    """
+
+    id: np.ndarray
+    t_birth: np.ndarray
+    t_first: np.ndarray
+    mass: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+
+    @property
+    def n(self):
+        return len(self.id)
+
+
+class BirthCollector:
+    """Collects birth records from snapshots fed in time order.
+
+    Parameters
+    ----------
+    mass_from : {"last", "first"}
+        Which mass a record carries: the star's mass in the last snapshot that
+        holds it (default: the mass it grew to, which is the mass formed) or at
+        its first appearance.
+    """
+
+    def __init__(self, *, mass_from="last"):
+        if mass_from not in ("last", "first"):
+            raise ValueError(f"mass_from must be 'last' or 'first', got {mass_from!r}")
+        self.mass_from = mass_from
+        self._rows = {}
+        self._order = []
+        self._last_time = -np.inf
+
+    def add(self, time, ids, position, velocity, mass, formation_time=None):
+        """Add one snapshot's stars (time in Myr; position relative to the centre, pc)."""
+        if time < self._last_time:
+            raise ValueError(
+                f"snapshots must be added in time order (got {time} after {self._last_time})"
+            )
+        self._last_time = time
+        ids = np.asarray(ids, dtype=np.int64)
+        ft = (
+            np.full(len(ids), np.nan)
+            if formation_time is None
+            else np.asarray(formation_time, dtype=float)
+        )
+        for j, sid in enumerate(ids.tolist()):
+            row = self._rows.get(sid)
+            if row is None:
+                t_birth = ft[j] if np.isfinite(ft[j]) else time
+                self._rows[sid] = [
+                    t_birth,
+                    time,
+                    float(mass[j]),
+                    position[j].copy(),
+                    velocity[j].copy(),
+                ]
+                self._order.append(sid)
+            elif self.mass_from == "last":
+                row[2] = float(mass[j])
+
+    def records(self):
+        """The :class:`BirthRecords` so far."""
+        n = len(self._order)
+        rows = [self._rows[s] for s in self._order]
+        return BirthRecords(
+            id=np.array(self._order, dtype=np.int64),
+            t_birth=np.array([r[0] for r in rows], dtype=float),
+            t_first=np.array([r[1] for r in rows], dtype=float),
+            mass=np.array([r[2] for r in rows], dtype=float),
+            position=np.array([r[3] for r in rows], dtype=float).reshape(n, 3),
+            velocity=np.array([r[4] for r in rows], dtype=float).reshape(n, 3),
+        )
+
+
+def fit_plummer_radius(r):
+    """Maximum-likelihood Plummer scale radius (pc) of the radii ``r`` (pc).
+
+    Solves 2 N = 5 a^2 sum_i 1 / (r_i^2 + a^2), whose left side minus right side
+    falls monotonically from 2N (a -> 0) to -3N (a -> inf).
+    """
+    r = np.asarray(r, dtype=float)
+    r = r[r > 0]
+    n = len(r)
+    if n < 2:
+        raise ValueError(f"a Plummer fit of birth radii needs at least 2 stars, got {n}")
+    r2 = r * r
+
+    def h(a):
+        return 2.0 * n - 5.0 * a * a * np.sum(1.0 / (r2 + a * a))
+
+    lo, hi = float(np.min(r)) * 1e-3, float(np.max(r)) * 1e3
+    return float(brentq(h, lo, hi, xtol=1e-14 * hi, rtol=1e-14))
+
+
+def _exponent_to_kappa(p):
+    return 2.0 - 2.0 * p
+
+
+def fit_dispersion_profile(
+    r,
+    velocity,
+    scale_radius,
+    *,
+    method=DEFAULT_DISPERSION_METHOD,
+    stars_per_bin=DEFAULT_STARS_PER_BIN,
+    subtract_mean=True,
+):
+    """sigma0 (km/s) and kappa_sigma of sigma_1D(r) = sigma0 (r / R)^((2 - kappa_sigma)/2).
+
+    Parameters
+    ----------
+    r : (n,) float
+        Birth radii, pc.
+    velocity : (n, 3) float
+        Birth velocities, km/s.
+    scale_radius : float
+        R_pl,* (pc), the radius at which sigma_1D = sigma0.
+    method : {"likelihood", "binned"}
+        Gaussian maximum likelihood (default) or a log-log line through
+        dispersions in equal-count bins of ``stars_per_bin`` stars.
+    subtract_mean : bool
+        Remove the mean (bulk) velocity of all stars first (default True).
+
+    Returns
+    -------
+    (sigma0, kappa_sigma)
+    """
+    r = np.asarray(r, dtype=float)
+    v = np.asarray(velocity, dtype=float)
+    keep = r > 0
+    r, v = r[keep], v[keep]
+    n = len(r)
+    if n < 3:
+        raise ValueError(f"a dispersion-profile fit needs at least 3 stars, got {n}")
+    if subtract_mean:
+        v = v - v.mean(axis=0)
+    v2 = np.einsum("ij,ij->i", v, v)
+    lx = np.log(r / scale_radius)
+    if method == "likelihood":
+
+        def s2_of(p):
+            return np.sum(v2 * np.exp(-2.0 * p * lx)) / (3.0 * n)
+
+        def nll(p):  # minus log-likelihood up to a constant, s0 profiled out
+            return 1.5 * n * np.log(s2_of(p)) + 3.0 * p * np.sum(lx)
+
+        res = minimize_scalar(
+            nll, bounds=_EXPONENT_RANGE, method="bounded", options={"xatol": 1e-10}
+        )
+        p = float(res.x)
+        return float(np.sqrt(s2_of(p))), _exponent_to_kappa(p)
+    if method == "binned":
+        if stars_per_bin < 3 or n < 2 * stars_per_bin:
+            raise ValueError(
+                f"binned dispersion fit needs at least 2 bins of stars_per_bin={stars_per_bin} "
+                f"stars (have {n} stars)"
+            )
+        order = np.argsort(r)
+        nb = n // stars_per_bin
+        bins = np.array_split(order, nb)
+        lr = np.array([np.median(lx[b]) for b in bins])
+        ls = np.array([0.5 * np.log(np.mean(v2[b]) / 3.0) for b in bins])
+        p, ls0 = np.polyfit(lr, ls, 1)
+        return float(np.exp(ls0)), _exponent_to_kappa(float(p))
+    raise ValueError(f"method must be 'likelihood' or 'binned', got {method!r}")
+
+
+def free_fall_time(r_pl0, m0, *, r_pl0_over_r_cl=R_PL0_OVER_R_CL, G=G_PC_KMS2_PER_MSUN):
+    """t_ff (Myr) of SPEC 1.5: R_cl = R_pl0 / 0.6083, t_ff = pi sqrt(R_cl^3 / (8 G M0))."""
+    r_cl = r_pl0 / r_pl0_over_r_cl
+    return float(np.pi * np.sqrt(r_cl**3 / (8.0 * G * m0)) * MYR_PER_PC_PER_KMS)
+
+
+def birth_parameters(
+    records,
+    *,
+    r_pl0,
+    m0,
+    gas_mass_region_t0,
+    method=DEFAULT_DISPERSION_METHOD,
+    stars_per_bin=DEFAULT_STARS_PER_BIN,
+    subtract_mean=True,
+    G=G_PC_KMS2_PER_MSUN,
+):
+    """The birth-phase-space parameters of SPEC 1.5 as a dict.
+
+    Keys: R_pl_star (pc), sigma0 (km/s), kappa_sigma, eta_r, eta_sigma,
+    M_star (Msun, the sum of the record masses), N_star, SFE
+    (M_star / ``gas_mass_region_t0``), t_ff (Myr, from ``r_pl0`` and ``m0``).
+    """
+    r = np.linalg.norm(records.position, axis=1)
+    r_star = fit_plummer_radius(r)
+    sigma0, kappa = fit_dispersion_profile(
+        r,
+        records.velocity,
+        r_star,
+        method=method,
+        stars_per_bin=stars_per_bin,
+        subtract_mean=subtract_mean,
+    )
+    m_star = float(np.sum(records.mass))
+    return {
+        "R_pl_star": r_star,
+        "sigma0": sigma0,
+        "kappa_sigma": kappa,
+        "eta_r": r_star / r_pl0,
+        "eta_sigma": sigma0 / np.sqrt(G * m0 / r_pl0),
+        "M_star": m_star,
+        "N_star": int(records.n),
+        "SFE": m_star / gas_mass_region_t0 if gas_mass_region_t0 > 0 else np.nan,
+        "t_ff": free_fall_time(r_pl0, m0, G=G),
+    }

@@ -1,0 +1,100 @@
+"""Plummer fits of the gas: onset shape, per-snapshot (R_pl, S), global M0, two-phase model."""
+
+import numpy as np
+import pytest
+
+from dcaf_extract import plummer
+from dcaf_extract.gasfit import (
+    best_scale,
+    fit_global_mass,
+    fit_onset_radius,
+    fit_retention_series,
+    fit_retention_snapshot,
+    fit_two_phase,
+    model_retention,
+    reconstructed_retention,
+)
+from dcaf_extract.gasmodel import TwoPhaseGasModel
+from dcaf_extract.retention import (
+    DEFAULT_FRACTIONS,
+    enclosed_mass,
+    lagrangian_radii,
+    radii_about,
+    retention,
+)
+
+TRUE = TwoPhaseGasModel(M0=4000.0, R_pl0=1.5, t_ge=2.0, F_ret_max=2.5, t_exp=1.2)
+
+
+def test_best_scale_is_least_squares(rng):
+    h = rng.uniform(0.1, 1, 10)
+    y = 2.5 * h + rng.normal(0, 0.01, 10)
+    s = best_scale(y, h)
+    assert s == pytest.approx(np.linalg.lstsq(h[:, None], y, rcond=None)[0][0], rel=1e-12)
+
+
+def test_onset_radius_exact_plummer():
+    ri = plummer.lagrangian_radius(np.array(DEFAULT_FRACTIONS), 1.5)
+    for residual in ("relative", "absolute"):
+        a, amp = fit_onset_radius(
+            ri, 4000.0 * plummer.enclosed_fraction(ri, 1.5), onset_residual=residual
+        )
+        assert a == pytest.approx(1.5, rel=1e-7)
+        assert amp == pytest.approx(4000.0, rel=1e-7)
+
+
+def test_per_snapshot_fit_exact_model():
+    t = np.linspace(0.0, 4.0, 21)
+    ri = plummer.lagrangian_radius(np.array(DEFAULT_FRACTIONS), TRUE.R_pl0)
+    f = model_retention(TRUE, t, ri)
+    r_pl, s = fit_retention_series(ri, f, TRUE.R_pl0)
+    np.testing.assert_allclose(r_pl, TRUE.scale_radius(t), rtol=1e-7)
+    np.testing.assert_allclose(s, 1.0, rtol=1e-7)
+    np.testing.assert_allclose(reconstructed_retention(ri, s, r_pl, TRUE.R_pl0), f, rtol=1e-7)
+    # a mass change is found as S
+    r1, s1 = fit_retention_snapshot(ri, 0.6 * f[5], TRUE.R_pl0)
+    assert (r1, s1) == (pytest.approx(TRUE.scale_radius(t[5]), rel=1e-7), pytest.approx(0.6))
+    # global mass
+    enclosed = TRUE.M0 * plummer.enclosed_fraction(ri[None, :], r_pl[:, None])
+    assert fit_global_mass(ri, enclosed, s, r_pl) == pytest.approx(TRUE.M0, rel=1e-9)
+
+
+def test_fits_on_sampled_homologous_cloud(rng):
+    """Particles of a Plummer sphere rescaled homologously: the fit recovers R_pl(t) and M0."""
+    n = 100_000
+    unit = plummer.sample_positions(n, 1.0, rng, r_max_fraction=1 - 1e-9)
+    m = np.full(n, TRUE.M0 / n)
+    t = np.linspace(0.0, 4.0, 21)
+    r_unit = radii_about(unit, np.zeros(3))
+    r_t = [r_unit * TRUE.scale_radius(x) for x in t]
+    ri = lagrangian_radii(r_t[0], m, DEFAULT_FRACTIONS)
+    enclosed = np.array([enclosed_mass(r, m, ri) for r in r_t])
+    r_pl0, _ = fit_onset_radius(ri, enclosed[0])
+    assert r_pl0 == pytest.approx(TRUE.R_pl0, rel=0.02)
+    f = retention(enclosed, enclosed[0])
+    r_pl, s = fit_retention_series(ri, f, r_pl0)
+    np.testing.assert_allclose(r_pl, TRUE.scale_radius(t), rtol=0.02)
+    assert fit_global_mass(ri, enclosed, s, r_pl) == pytest.approx(TRUE.M0, rel=0.02)
+
+
+def test_two_phase_fit_recovers_model():
+    t = np.linspace(0.0, 4.0, 41)  # t_ge = 2.0 is a snapshot time
+    ri = plummer.lagrangian_radius(np.array(DEFAULT_FRACTIONS), TRUE.R_pl0)
+    f = model_retention(TRUE, t, ri)
+    r_cal = plummer.lagrangian_radius(0.1, TRUE.R_pl0)
+    cal = model_retention(TRUE, t, [r_cal])[:, 0]
+    fit = fit_two_phase(t, ri, f, cal, r_pl0=TRUE.R_pl0, m0=TRUE.M0)
+    got = fit.model
+    assert got.t_ge == pytest.approx(2.0)
+    assert got.F_ret_max == pytest.approx(2.5, rel=1e-9)
+    assert got.t_exp == pytest.approx(1.2, rel=1e-6)
+    assert got.tau_col == pytest.approx(TRUE.tau_col, rel=1e-9)
+    assert fit.t_exp_residual < 1e-8
+
+
+def test_two_phase_needs_post_peak_snapshot():
+    t = np.linspace(0.0, 2.0, 5)
+    ri = plummer.lagrangian_radius(np.array([0.1, 0.5]), TRUE.R_pl0)
+    f = model_retention(TRUE, t, ri)
+    with pytest.raises(ValueError, match="after the retention peak"):
+        fit_two_phase(t, ri, f, f[:, 0], r_pl0=TRUE.R_pl0, m0=TRUE.M0)
