@@ -1,0 +1,680 @@
+"""STARFORGE / GIZMO HDF5 snapshots, read through yt's gizmo frontend.
+
+Layouts: a single file (``snapshot_NNN.hdf5``; any name works) or a multi-file
+snapshot, a directory ``snapdir_NNN`` of ``snapshot_NNN.K.hdf5`` (K = 0 ..
+``NumFilesPerSnapshot`` - 1). Gas is ``PartType0`` (Coordinates, Velocities, Masses,
+Density, SmoothingLength, and Potential where the run wrote it); stars are ``PartType5``
+(ParticleIDs, Coordinates, Velocities, ``BH_Mass`` where present else ``Masses``, and the
+formation time ``ProtoStellarAge``, else ``StellarFormationTime``, a time in code units
+despite its name). A snapshot before the first star has no ``PartType5`` group.
+
+Code units come from the Header's ``UnitLength_In_CGS``, ``UnitMass_In_CGS`` and
+``UnitVelocity_In_CGS`` and are passed to yt as ``unit_base`` (yt ignores them
+otherwise and reads kpc, 1e10 Msun/h, km/s); without them STARFORGE's pc, Msun, m/s are
+assumed, with a :class:`UnitsFallbackWarning`. yt caches its particle index in a
+``.ewah`` file: beside the snapshot when that directory is writable, else under
+:func:`cache_dir` (``$DCAF_CACHE`` or ``~/.cache/dcaf``), or in ``index_dir``.
+
+Header sniffing, validation and times use h5py only (cheap); the particle fields are
+read through yt, all in one pass over the files.
+"""
+
+import contextlib
+import hashlib
+import logging
+import os
+import re
+import warnings
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from ..constants import G_PC_KMS2_PER_MSUN
+from ..snapshot import GasData, Snapshot, SnapshotError, StarData
+
+__all__ = [
+    "load_yt",
+    "quiet_yt",
+    "CODE",
+    "STARFORGE_UNITS",
+    "GizmoUnits",
+    "UnitsFallbackWarning",
+    "cache_dir",
+    "find_snapshots",
+    "index_filename",
+    "is_snapshot",
+    "read_header",
+    "read_n_stars",
+    "read_snapshot",
+    "read_time_myr",
+    "scan",
+    "snapshot_files",
+]
+
+log = logging.getLogger(__name__)
+
+CODE = "starforge"
+
+#: STARFORGE's code units (pc, Msun, m/s), as written in its Header.
+STARFORGE_UNITS = {
+    "UnitLength_In_CGS": 3.085678e18,
+    "UnitMass_In_CGS": 1.989e33,
+    "UnitVelocity_In_CGS": 100.0,
+}
+
+_HDF5_EXTENSIONS = (".hdf5", ".h5", ".hdf")
+_SKIP_SUFFIXES = (".ewah", ".kdtree", ".tmp")
+_REQUIRED_HEADER = ("Time", "NumPart_ThisFile", "NumPart_Total", "NumFilesPerSnapshot")
+_VETO_GROUPS = ("FOF", "Group", "Subhalo", "Config", "Constants")
+_GAS_FIELDS = ("Coordinates", "Velocities", "Masses", "Density")
+_STAR_FIELDS = ("ParticleIDs", "Coordinates", "Velocities")
+_MULTI_RE = re.compile(r"^(?P<prefix>[^.]+)\.(?P<k>\d+)\.hdf5$")
+
+
+class UnitsFallbackWarning(UserWarning):
+    """A GIZMO Header lacks ``Unit*_In_CGS``: STARFORGE's pc, Msun, m/s were assumed."""
+
+
+@dataclass(frozen=True)
+class GizmoUnits:
+    """GIZMO code units (cgs values from the Header) and their D-CAF conversion factors.
+
+    Attributes
+    ----------
+    length_cgs, mass_cgs, velocity_cgs : float
+        ``UnitLength_In_CGS`` (cm), ``UnitMass_In_CGS`` (g), ``UnitVelocity_In_CGS`` (cm/s).
+    """
+
+    length_cgs: float
+    mass_cgs: float
+    velocity_cgs: float
+
+    @classmethod
+    def from_header(cls, attrs, *, path=None):
+        """Units from Header attributes (a mapping); STARFORGE's, with a warning, if absent."""
+        keys = ("UnitLength_In_CGS", "UnitMass_In_CGS", "UnitVelocity_In_CGS")
+        missing = [k for k in keys if k not in attrs]
+        if missing:
+            warnings.warn(
+                f"{path or 'GIZMO header'}: no {', '.join(missing)} in the Header; assuming "
+                "STARFORGE code units (pc, Msun, m/s)",
+                UnitsFallbackWarning,
+                stacklevel=3,
+            )
+        values = [float(np.ravel(attrs[k])[0]) if k in attrs else STARFORGE_UNITS[k] for k in keys]
+        for k, v in zip(keys, values, strict=True):
+            if not np.isfinite(v) or v <= 0:
+                raise SnapshotError(
+                    f"{path or 'GIZMO header'}: Header {k} = {v!r} is not positive"
+                )
+        return cls(*values)
+
+    @cached_property
+    def length_pc(self):
+        """One code length in pc."""
+        return _cgs_to(self.length_cgs, "cm", "pc")
+
+    @cached_property
+    def mass_msun(self):
+        """One code mass in Msun."""
+        return _cgs_to(self.mass_cgs, "g", "Msun")
+
+    @cached_property
+    def velocity_kms(self):
+        """One code velocity in km/s."""
+        return _cgs_to(self.velocity_cgs, "cm/s", "km/s")
+
+    @cached_property
+    def time_myr(self):
+        """One code time (length / velocity) in Myr."""
+        return _cgs_to(self.length_cgs / self.velocity_cgs, "s", "Myr")
+
+    @property
+    def density_msun_pc3(self):
+        """One code density in Msun / pc^3."""
+        return self.mass_msun / self.length_pc**3
+
+    @property
+    def G_code(self):
+        """Gravitational constant in code units."""
+        return G_PC_KMS2_PER_MSUN * self.mass_msun / (self.length_pc * self.velocity_kms**2)
+
+    @property
+    def unit_base(self):
+        """The ``unit_base`` dict for ``yt.load``."""
+        return {
+            "UnitLength_in_cm": self.length_cgs,
+            "UnitMass_in_g": self.mass_cgs,
+            "UnitVelocity_in_cm_per_s": self.velocity_cgs,
+        }
+
+    def to_dict(self):
+        """The Header names and values."""
+        return {
+            "UnitLength_In_CGS": self.length_cgs,
+            "UnitMass_In_CGS": self.mass_cgs,
+            "UnitVelocity_In_CGS": self.velocity_cgs,
+        }
+
+
+def _cgs_to(value, unit, target):
+    from unyt import unyt_quantity
+
+    return float(unyt_quantity(value, unit).to_value(target))
+
+
+# ----------------------------------------------------------------------------- discovery
+
+
+def _is_hdf5(path):
+    try:
+        return h5py.is_hdf5(path)
+    except OSError:
+        return False
+
+
+def _candidate_problem(path):
+    """Why a file that claims to be HDF5 (by extension) cannot be one, or None."""
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror})"
+    if size == 0:
+        return "empty file (0 bytes)"
+    if not _is_hdf5(path):
+        return "not an HDF5 file"
+    return None
+
+
+def _header_problem(f):
+    """Why an open HDF5 file is not a GIZMO snapshot, or None; and a foreign code name."""
+    if "bounding box" in f and isinstance(f["bounding box"], h5py.Dataset):
+        return "a FLASH file (root 'bounding box' dataset), not a GIZMO snapshot", "torch"
+    if "Header" not in f or not isinstance(f["Header"], h5py.Group):
+        return "HDF5 file without a GIZMO 'Header' group (another code's file?)", None
+    vetoed = [g for g in _VETO_GROUPS if g in f]
+    if vetoed:
+        return f"HDF5 file with {vetoed[0]!r} group: a halo catalogue, not a snapshot", None
+    missing = [k for k in _REQUIRED_HEADER if k not in f["Header"].attrs]
+    if missing:
+        return f"GIZMO Header lacks {', '.join(missing)}", None
+    return None, None
+
+
+def _open(path):
+    """Open an HDF5 file for reading, turning h5py's errors into a SnapshotError."""
+    problem = _candidate_problem(path)
+    if problem:
+        raise SnapshotError(f"{path}: {problem}")
+    try:
+        return h5py.File(path, "r")
+    except OSError as exc:
+        raise SnapshotError(f"{path}: truncated or corrupt HDF5 file ({exc})") from None
+
+
+def _first_file(path):
+    """The file holding the Header of a snapshot (the ``.0`` file of a snapdir)."""
+    path = Path(path)
+    if not path.is_dir():
+        return path
+    zeros = sorted(
+        p
+        for p in path.iterdir()
+        if (m := _MULTI_RE.match(p.name)) and int(m["k"]) == 0 and p.is_file()
+    )
+    if not zeros:
+        raise SnapshotError(f"{path}: multi-file snapshot directory without a *.0.hdf5 file")
+    if len(zeros) > 1:
+        raise SnapshotError(
+            f"{path}: more than one multi-file snapshot in one directory "
+            f"({', '.join(p.name for p in zeros)})"
+        )
+    return zeros[0]
+
+
+def snapshot_files(path):
+    """Every file of a snapshot: the file itself, or the ``NumFilesPerSnapshot`` files.
+
+    Raises
+    ------
+    SnapshotError
+        If the header cannot be read or a file of a multi-file snapshot is missing.
+    """
+    path = Path(path)
+    first = _first_file(path)
+    header = read_header(first)
+    n_files = int(header["NumFilesPerSnapshot"])
+    if n_files <= 1:
+        return [first]
+    m = _MULTI_RE.match(first.name)
+    if m is None:
+        raise SnapshotError(
+            f"{first}: NumFilesPerSnapshot = {n_files} but the name is not PREFIX.K.hdf5"
+        )
+    files = [first.with_name(f"{m['prefix']}.{k}.hdf5") for k in range(n_files)]
+    missing = [p.name for p in files if not p.is_file()]
+    if missing:
+        raise SnapshotError(
+            f"{path}: multi-file snapshot of {n_files} files is missing {', '.join(missing)}"
+        )
+    return files
+
+
+def read_header(path):
+    """The Header attributes of one GIZMO file as a dict (h5py only).
+
+    Raises
+    ------
+    SnapshotError
+        If the file is empty, not HDF5, truncated, of another code, or lacks a Header.
+    """
+    path = Path(path)
+    with _open(path) as f:
+        problem, _ = _header_problem(f)
+        if problem:
+            raise SnapshotError(f"{path}: {problem}")
+        return {str(k): v for k, v in f["Header"].attrs.items()}
+
+
+def scan(directory):
+    """Classify the entries of ``directory``.
+
+    Returns
+    -------
+    snapshots : list of Path
+        Single-file snapshots and multi-file snapshot directories (unordered).
+    rejects : list of (Path, str, str or None)
+        HDF5 files that are not GIZMO snapshots, with the reason and the code they
+        belong to where recognised (e.g. "torch" for FLASH files).
+
+    Raises
+    ------
+    SnapshotError
+        For a file that claims to be a snapshot (by its ``.hdf5``/``.h5`` extension or
+        GIZMO header) but is empty, not HDF5, truncated, or has a broken Header.
+    """
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise SnapshotError(f"{directory}: not a directory")
+    snapshots, rejects = [], []
+    multi_seen = set()
+    for entry in sorted(directory.iterdir()):
+        if entry.name.startswith(".") or entry.name.endswith(_SKIP_SUFFIXES):
+            continue
+        if entry.is_dir():
+            if any(_MULTI_RE.match(p.name) for p in entry.iterdir() if p.is_file()):
+                snapshot_files(entry)  # validates the set of files
+                snapshots.append(entry)
+            continue
+        if not entry.is_file():
+            continue
+        claims = entry.suffix.lower() in _HDF5_EXTENSIONS
+        if not claims and not _is_hdf5(entry):
+            continue
+        if claims:
+            problem = _candidate_problem(entry)
+            if problem:
+                raise SnapshotError(f"{entry}: {problem}")
+        try:
+            f = h5py.File(entry, "r")
+        except OSError as exc:
+            raise SnapshotError(f"{entry}: truncated or corrupt HDF5 file ({exc})") from None
+        with f:
+            problem, foreign = _header_problem(f)
+            if problem:
+                rejects.append((entry, problem, foreign))
+                continue
+            n_files = int(np.ravel(f["Header"].attrs["NumFilesPerSnapshot"])[0])
+        if n_files > 1:
+            m = _MULTI_RE.match(entry.name)
+            if m is None:
+                raise SnapshotError(
+                    f"{entry}: NumFilesPerSnapshot = {n_files} but the name is not PREFIX.K.hdf5"
+                )
+            if m["prefix"] in multi_seen:
+                continue
+            multi_seen.add(m["prefix"])
+            entry = entry.with_name(f"{m['prefix']}.0.hdf5")
+            snapshot_files(entry)
+        snapshots.append(entry)
+    return snapshots, rejects
+
+
+def find_snapshots(directory):
+    """The GIZMO snapshots in ``directory`` (files and snapdirs), in name order."""
+    return scan(directory)[0]
+
+
+def is_snapshot(path):
+    """True when ``path`` is a GIZMO snapshot file or snapdir (header sniff only)."""
+    try:
+        snapshot_files(path)
+    except SnapshotError:
+        return False
+    return True
+
+
+def _units_and_header(path):
+    first = _first_file(path)
+    header = read_header(first)
+    return GizmoUnits.from_header(header, path=first), header, first
+
+
+def read_time_myr(path):
+    """Simulation time (Myr) from the Header's ``Time`` and its code units."""
+    units, header, first = _units_and_header(path)
+    if int(np.ravel(header.get("ComovingIntegrationOn", 0))[0]):
+        raise SnapshotError(
+            f"{first}: cosmological GIZMO run (ComovingIntegrationOn = 1): Time is a scale "
+            "factor; D-CAF reads star-forming cloud runs only"
+        )
+    t = float(np.ravel(header["Time"])[0]) * units.time_myr
+    if not np.isfinite(t):
+        raise SnapshotError(f"{first}: Header Time is not finite")
+    return t
+
+
+def _n_total(header):
+    low = np.asarray(header["NumPart_Total"], dtype=np.uint64)
+    high = np.asarray(header.get("NumPart_Total_HighWord", np.zeros_like(low)), dtype=np.uint64)
+    return (high << np.uint64(32)) + low
+
+
+def read_n_stars(path):
+    """Number of stars (``PartType5``) in the snapshot, from the Header."""
+    _, header, _ = _units_and_header(path)
+    return int(_n_total(header)[5])
+
+
+# ----------------------------------------------------------------------------- reading
+
+
+def cache_dir():
+    """Directory for yt index files: ``$DCAF_CACHE`` or ``~/.cache/dcaf``, + ``/yt-index``."""
+    root = os.environ.get("DCAF_CACHE") or Path.home() / ".cache" / "dcaf"
+    return Path(root) / "yt-index"
+
+
+def index_filename(path, *, index_dir=None):
+    """Where yt's ``.ewah`` particle index of snapshot ``path`` is kept.
+
+    Beside the snapshot's first file when ``index_dir`` is None and that directory is
+    writable; else in ``index_dir`` (or :func:`cache_dir`) under a name made unique by
+    a hash of the snapshot's absolute path.
+    """
+    first = _first_file(path).resolve()
+    if index_dir is None and os.access(first.parent, os.W_OK):
+        return first.with_name(first.name + ".ewah")
+    target = Path(index_dir) if index_dir is not None else cache_dir()
+    target.mkdir(parents=True, exist_ok=True)
+    digest = hashlib.sha1(str(first).encode()).hexdigest()[:16]
+    return target / f"{first.name}.{digest}.ewah"
+
+
+def _validate_layout(files):
+    """Check the groups and fields against the Header counts (h5py metadata only)."""
+    n_gas = n_star = 0
+    star_mass_field = None
+    star_time_field = None
+    has_potential = has_hsml = True
+    for path in files:
+        with _open(path) as f:
+            problem, _ = _header_problem(f)
+            if problem:
+                raise SnapshotError(f"{path}: {problem}")
+            this = np.asarray(f["Header"].attrs["NumPart_ThisFile"]).astype(np.int64)
+            if this.shape != (6,):
+                raise SnapshotError(f"{path}: Header NumPart_ThisFile must have 6 entries")
+            for ptype, count, required in ((0, this[0], _GAS_FIELDS), (5, this[5], _STAR_FIELDS)):
+                if count == 0:
+                    continue
+                group = f"PartType{ptype}"
+                if group not in f:
+                    raise SnapshotError(
+                        f"{path}: Header says {count} PartType{ptype} particles but the file "
+                        f"has no {group} group"
+                    )
+                g = f[group]
+                for name in required:
+                    if name not in g:
+                        raise SnapshotError(f"{path}: {group}/{name} missing")
+                if ptype == 0:
+                    fields = (*required, "Masses")
+                else:
+                    mass = "BH_Mass" if "BH_Mass" in g else "Masses"
+                    if mass not in g:
+                        raise SnapshotError(f"{path}: {group} has neither BH_Mass nor Masses")
+                    star_mass_field = star_mass_field or mass
+                    fields = (*required, mass)
+                    t_field = next(
+                        (n for n in ("ProtoStellarAge", "StellarFormationTime") if n in g), None
+                    )
+                    star_time_field = star_time_field or t_field
+                for name in fields:
+                    shape = g[name].shape
+                    if len(shape) == 0 or shape[0] != count:
+                        raise SnapshotError(
+                            f"{path}: {group}/{name} has {shape[0] if shape else 0} entries, "
+                            f"the Header says {count}"
+                        )
+                if ptype == 0:
+                    has_potential &= "Potential" in g
+                    has_hsml &= "SmoothingLength" in g
+            n_gas += int(this[0])
+            n_star += int(this[5])
+    if n_gas == 0:
+        raise SnapshotError(f"{files[0]}: snapshot has no gas (PartType0) particles")
+    return {
+        "n_gas": n_gas,
+        "n_star": n_star,
+        "star_mass_field": star_mass_field,
+        "star_time_field": star_time_field,
+        "has_potential": has_potential,
+        "has_smoothing_length": has_hsml,
+    }
+
+
+@contextlib.contextmanager
+def quiet_yt(level=logging.WARNING):
+    """Raise yt's logger to ``level`` and hide its progress bars while yt works.
+
+    yt logs every step at INFO and draws tqdm bars while it builds a particle index.
+    """
+    from yt.config import ytcfg
+
+    logger = logging.getLogger("yt")
+    old = logger.level
+    old_suppress = ytcfg.get("yt", "suppress_stream_logging")
+    logger.setLevel(max(level, old))
+    ytcfg.set("yt", "suppress_stream_logging", True)
+    try:
+        yield
+    finally:
+        logger.setLevel(old)
+        ytcfg.set("yt", "suppress_stream_logging", old_suppress)
+
+
+def load_yt(path, *, index_dir=None):
+    """Open a GIZMO snapshot with ``yt.load`` using the Header's code units.
+
+    Returns
+    -------
+    (ds, GizmoUnits)
+    """
+    import yt
+
+    units, _, first = _units_and_header(path)
+    target = first if Path(path).is_file() else Path(path)
+    with quiet_yt():
+        try:
+            ds = yt.load(
+                str(target),
+                unit_base=units.unit_base,
+                index_filename=str(index_filename(path, index_dir=index_dir)),
+            )
+        except Exception as exc:  # yt raises many types; the user gets one line
+            raise SnapshotError(
+                f"{path}: yt cannot load it ({type(exc).__name__}: {exc})"
+            ) from exc
+    if type(ds).__name__ != "GizmoDataset":
+        raise SnapshotError(
+            f"{path}: yt loaded it as {type(ds).__name__}, not with its gizmo frontend "
+            "(no GIZMO_version in the Header?)"
+        )
+    return ds, units
+
+
+def _to(arr, code_unit, target):
+    """yt array -> float64 numpy in ``target``; dimensionless fields are in ``code_unit``."""
+    if arr.units.is_dimensionless:
+        return np.asarray(arr.d, dtype=np.float64) * code_unit
+    return np.asarray(arr.to_value(target), dtype=np.float64)
+
+
+def read_snapshot(path, *, center=None, index_dir=None):
+    """Read one STARFORGE / GIZMO snapshot into D-CAF units, through yt.
+
+    Parameters
+    ----------
+    path : path-like
+        A snapshot file, or a multi-file snapshot directory (``snapdir_NNN``).
+    center : (3,) float, optional
+        Analysis centre, pc; default the domain centre (BoxSize / 2 on each axis).
+    index_dir : path-like, optional
+        Where yt's particle index is cached (see :func:`index_filename`).
+
+    Returns
+    -------
+    Snapshot
+        ``code="starforge"``, time in Myr; ``meta`` holds the files, the code units,
+        the Header and which fields were read.
+
+    Raises
+    ------
+    SnapshotError
+        Naming the file and the problem: unreadable, not a GIZMO snapshot, a missing
+        group or field, counts that disagree with the Header, non-finite coordinates.
+    """
+    path = Path(path)
+    files = snapshot_files(path)
+    layout = _validate_layout(files)
+    time_myr = read_time_myr(path)
+    ds, units = load_yt(path, index_dir=index_dir)
+
+    gas_fields = ["Coordinates", "Velocities", "Masses", "Density"]
+    if layout["has_smoothing_length"]:
+        gas_fields.append("SmoothingLength")
+    if layout["has_potential"]:
+        gas_fields.append("Potential")
+    star_fields = []
+    if layout["n_star"]:
+        star_fields = ["ParticleIDs", "Coordinates", "Velocities", layout["star_mass_field"]]
+        if layout["star_time_field"]:
+            star_fields.append(layout["star_time_field"])
+    fields = [("PartType0", f) for f in gas_fields] + [("PartType5", f) for f in star_fields]
+    with quiet_yt():
+        try:
+            ad = ds.all_data()
+            ad.get_data(fields)
+            raw = {fld: ad[fld] for fld in fields}
+        except Exception as exc:
+            _diagnose(files)
+            raise SnapshotError(
+                f"{path}: yt failed reading the particle fields ({type(exc).__name__}: {exc})"
+            ) from exc
+
+    lu, mu, vu, tu = units.length_pc, units.mass_msun, units.velocity_kms, units.time_myr
+
+    def g(name, code_unit, target):
+        return _to(raw["PartType0", name], code_unit, target)
+
+    gas = GasData(
+        position=g("Coordinates", lu, "pc"),
+        velocity=g("Velocities", vu, "km/s"),
+        mass=g("Masses", mu, "Msun"),
+        density=g("Density", units.density_msun_pc3, "Msun/pc**3"),
+        smoothing_length=g("SmoothingLength", lu, "pc")
+        if layout["has_smoothing_length"]
+        else None,
+        potential=g("Potential", vu**2, "km**2/s**2") if layout["has_potential"] else None,
+    )
+    if gas.n != layout["n_gas"]:
+        _diagnose(files)
+    _check_finite(path, "PartType0/Coordinates", gas.position)
+    _check_finite(path, "PartType0/Masses", gas.mass)
+    if layout["n_star"]:
+
+        def s(name, code_unit, target):
+            return _to(raw["PartType5", name], code_unit, target)
+
+        ids = np.asarray(raw["PartType5", "ParticleIDs"].d).astype(np.int64)
+        t_field = layout["star_time_field"]
+        stars = StarData(
+            id=ids,
+            position=s("Coordinates", lu, "pc"),
+            velocity=s("Velocities", vu, "km/s"),
+            mass=s(layout["star_mass_field"], mu, "Msun"),
+            formation_time=s(t_field, tu, "Myr") if t_field else np.full(len(ids), np.nan),
+        )
+        _check_finite(path, "PartType5/Coordinates", stars.position)
+    else:
+        stars = StarData.empty()
+    if gas.n != layout["n_gas"] or stars.n != layout["n_star"]:
+        _diagnose(files)
+        raise SnapshotError(
+            f"{path}: yt read {gas.n} gas and {stars.n} star particles, the Header says "
+            f"{layout['n_gas']} and {layout['n_star']} (particles outside BoxSize?)"
+        )
+    if center is None:
+        center = 0.5 * (ds.domain_left_edge + ds.domain_right_edge).to_value("pc")
+    header = {
+        k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in ds.parameters.items()
+    }
+    meta = {
+        "files": [str(p) for p in files],
+        "units": units.to_dict(),
+        "gizmo_version": header.get("GIZMO_version"),
+        "box_size_pc": float(np.ravel(header.get("BoxSize", 0.0))[0]) * lu,
+        "star_mass_field": layout["star_mass_field"],
+        "star_time_field": layout["star_time_field"],
+        "header": header,
+    }
+    return Snapshot(
+        path=path,
+        code=CODE,
+        time=time_myr,
+        gas=gas,
+        stars=stars,
+        center=np.asarray(center, dtype=float).reshape(3),
+        meta=meta,
+    )
+
+
+def _check_finite(path, name, arr):
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        rows = np.unique(np.nonzero(bad)[0])
+        raise SnapshotError(
+            f"{path}: {len(rows)} entries of {name} are NaN or infinite (first at index {rows[0]})"
+        )
+
+
+def _diagnose(files, block=1 << 20):
+    """After yt failed or dropped particles: name the file and field at fault (h5py)."""
+    for path in files:
+        with _open(path) as f:
+            box = float(np.ravel(f["Header"].attrs.get("BoxSize", 0.0))[0])
+            for group in ("PartType0", "PartType5"):
+                if group not in f or "Coordinates" not in f[group]:
+                    continue
+                dset = f[group]["Coordinates"]
+                for start in range(0, dset.shape[0], block):
+                    x = dset[start : start + block]
+                    _check_finite(path, f"{group}/Coordinates", x)
+                    if box > 0 and (x.min() < 0 or x.max() > box):
+                        raise SnapshotError(
+                            f"{path}: {group}/Coordinates outside the box [0, BoxSize = {box}]"
+                        )

@@ -1,0 +1,618 @@
+"""Synthetic snapshot series in the real STARFORGE and TORCH on-disk layouts.
+
+A series is defined by a gas evolution (a :class:`~dcaf_extract.gasmodel.TwoPhaseGasModel`
+of SPEC 1.4, or a :class:`StaticPlummerGas`) and a star formation history
+(:class:`StarFormation`, SPEC 2.2): total stellar mass ``M_star`` drawn from the Kroupa IMF
+(or ``n_stars`` equal-mass stars), birth positions a Plummer sphere of scale radius
+``eta_r R_pl(t0)``, isotropic Gaussian velocities with
+``sigma_1D(r) = sigma0 (r / R_pl,*)^((2 - kappa_sigma) / 2)``,
+``sigma0 = eta_sigma sqrt(G M_pl(t0) / R_pl(t0))``, and birth times at a constant rate
+between t0 (the first star is born exactly at t0) and ``t_end`` (default t_ge).
+
+A star first appears in the first snapshot at or after its birth time, carrying its
+sampled birth position and velocity exactly, and drifts ballistically afterwards
+(``x_birth + v (t - t_first)``); its ID never changes. STARFORGE gas: ``n_gas`` particles
+sampled once from a unit Plummer sphere and rescaled homologously by R_pl(t) / R_pl0, each
+of mass M_pl(t) / n_gas, with the analytic Plummer density and potential at the particle
+and the homologous velocity field ``v = (dlnR_pl/dt) x``. Gas is generated in seeded
+blocks, so memory stays bounded for 10^7 particles and every snapshot holds the same
+particles.
+
+All inputs are in D-CAF units (pc, Msun, km/s, Myr on the simulation clock); the writers
+convert to each code's units. One ``seed`` fixes the whole series.
+"""
+
+import json
+import logging
+import os
+import shutil
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import plummer, sampling
+from .constants import G_PC_KMS2_PER_MSUN, KMS_PER_PC_PER_MYR
+from .gasmodel import TwoPhaseGasModel
+from .snapshot import GasData, StarData
+
+__all__ = [
+    "LAYOUTS",
+    "TRUTH_FILE",
+    "BirthRecords",
+    "PlummerGasSource",
+    "StarFormation",
+    "StaticPlummerGas",
+    "SyntheticSeries",
+    "default_times",
+    "sample_births",
+    "sample_sinks",
+    "stars_at",
+    "write_series",
+]
+
+log = logging.getLogger(__name__)
+
+LAYOUTS = ("starforge", "starforge-multi", "torch")
+
+#: Name of the JSON file holding the parameters and the sampled birth records.
+TRUTH_FILE = "dcaf_synthetic.json"
+
+#: Star IDs start here (gas IDs are 1 .. n_gas), as in GIZMO's separate ID ranges.
+STAR_ID_OFFSET = 1_000_000_000
+
+#: Tolerance (Myr) when matching birth times to snapshot times.
+_TIME_TOL_MYR = 1e-9
+
+
+@dataclass(frozen=True)
+class StaticPlummerGas:
+    """A Plummer gas sphere that does not evolve (``mass`` and ``scale_radius`` constant).
+
+    Attributes
+    ----------
+    M0 : float
+        Plummer mass, Msun.
+    R_pl0 : float
+        Scale radius, pc.
+    t0 : float
+        Onset of star formation, Myr.
+    t_ge : float
+        End of star formation, Myr (default t0 + 1).
+    """
+
+    M0: float
+    R_pl0: float
+    t0: float = 0.0
+    t_ge: float | None = None
+
+    def __post_init__(self):
+        if not (self.M0 > 0 and self.R_pl0 > 0):
+            raise ValueError(f"M0 and R_pl0 must be positive, got {self.M0}, {self.R_pl0}")
+        if self.t_ge is None:
+            object.__setattr__(self, "t_ge", self.t0 + 1.0)
+
+    def mass(self, t):
+        """M_pl(t) = M0, Msun."""
+        return np.full(np.shape(t), float(self.M0))
+
+    def scale_radius(self, t):
+        """R_pl(t) = R_pl0, pc."""
+        return np.full(np.shape(t), float(self.R_pl0))
+
+    def to_dict(self):
+        """The defining parameters."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class StarFormation:
+    """Star formation of SPEC 2.2.
+
+    Attributes
+    ----------
+    M_star : float
+        Total stellar mass, Msun (Kroupa IMF, or split equally over ``n_stars``).
+    n_stars : int or None
+        If given, ``n_stars`` equal-mass stars of M_star / n_stars each.
+    eta_r : float
+        R_pl,* / R_pl,gas(t0).
+    eta_sigma : float
+        sigma0 / sqrt(G M_pl,gas(t0) / R_pl,gas(t0)).
+    kappa_sigma : float
+        Exponent parameter of the dispersion profile.
+    t_end : float or None
+        End of the constant birth rate, Myr (default the gas model's t_ge).
+    """
+
+    M_star: float = 1000.0
+    n_stars: int | None = None
+    eta_r: float = 0.5
+    eta_sigma: float = 0.3
+    kappa_sigma: float = 1.8
+    t_end: float | None = None
+
+    def __post_init__(self):
+        if not self.M_star > 0:
+            raise ValueError(f"M_star must be positive, got {self.M_star!r}")
+        if self.n_stars is not None and self.n_stars < 1:
+            raise ValueError(f"n_stars must be >= 1, got {self.n_stars!r}")
+        if not (self.eta_r > 0 and self.eta_sigma >= 0):
+            raise ValueError("eta_r must be positive and eta_sigma non-negative")
+
+    def to_dict(self):
+        """The defining parameters."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class BirthRecords:
+    """Sampled stars: ID, birth time (Myr, simulation clock), mass (Msun), birth position
+    (pc, relative to the cloud centre) and velocity (km/s)."""
+
+    id: np.ndarray
+    t_birth: np.ndarray
+    mass: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    R_pl_star: float = np.nan
+    sigma0: float = np.nan
+
+    @property
+    def n(self):
+        return len(self.id)
+
+    def to_dict(self):
+        """JSON-ready dict (lists)."""
+        return {
+            "id": self.id.tolist(),
+            "t_birth_myr": self.t_birth.tolist(),
+            "mass_msun": self.mass.tolist(),
+            "position_pc": self.position.tolist(),
+            "velocity_kms": self.velocity.tolist(),
+            "R_pl_star_pc": self.R_pl_star,
+            "sigma0_kms": self.sigma0,
+        }
+
+
+def sample_births(gas, formation, rng):
+    """Draw the stars of SPEC 2.2 for ``gas`` (its t0, t_ge, M_pl(t0), R_pl(t0)).
+
+    Returns
+    -------
+    BirthRecords
+        Sorted by birth time; the first star is born exactly at ``gas.t0``.
+    """
+    t0 = float(gas.t0)
+    t_end = float(formation.t_end if formation.t_end is not None else gas.t_ge)
+    if t_end < t0:
+        raise ValueError(f"star formation end {t_end} Myr precedes t0 = {t0} Myr")
+    m_gas0 = float(gas.mass(t0))
+    r_gas0 = float(gas.scale_radius(t0))
+    if formation.n_stars is not None:
+        mass = np.full(formation.n_stars, formation.M_star / formation.n_stars)
+    else:
+        mass = sampling.sample_masses_to_total(formation.M_star, rng)
+    n = len(mass)
+    t_birth = sampling.sample_birth_times_uniform(n, t0, t_end, rng)
+    t_birth[0] = t0
+    r_star = formation.eta_r * r_gas0
+    sigma0 = formation.eta_sigma * np.sqrt(G_PC_KMS2_PER_MSUN * m_gas0 / r_gas0)
+    pos = sampling.sample_birth_positions(n, r_star, rng)
+    vel = sampling.sample_birth_velocities(pos, sigma0, r_star, formation.kappa_sigma, rng)
+    ids = STAR_ID_OFFSET + 1 + np.arange(n, dtype=np.int64)
+    return BirthRecords(ids, t_birth, mass, pos, vel, R_pl_star=r_star, sigma0=float(sigma0))
+
+
+def sample_sinks(n, gas, rng, *, mass_range=(5.0, 30.0)):
+    """A few sink particles (TORCH's ``csgm != 0``) near the cloud centre, static.
+
+    Positions within 0.3 R_pl(t0) (pc, relative to the centre), zero velocity, masses
+    uniform in ``mass_range`` (Msun), formation time t0.
+    """
+    r = float(gas.scale_radius(gas.t0))
+    pos = rng.uniform(-0.3, 0.3, size=(n, 3)) * r
+    return StarData(
+        id=2 * STAR_ID_OFFSET + 1 + np.arange(n, dtype=np.int64),
+        position=pos,
+        velocity=np.zeros((n, 3)),
+        mass=rng.uniform(*mass_range, size=n),
+        formation_time=np.full(n, float(gas.t0)),
+    )
+
+
+def stars_at(births, times_myr, index, *, center=(0.0, 0.0, 0.0)):
+    """The stars present in snapshot ``index`` of ``times_myr``.
+
+    A star is present from the first snapshot at or after its birth time; there it has
+    its birth position and velocity exactly, later ``x_birth + v (t - t_first)``.
+    Positions are absolute (``center`` added), pc; formation time is the birth time.
+    """
+    times = np.asarray(times_myr, dtype=float)
+    first = np.searchsorted(times, births.t_birth - _TIME_TOL_MYR, side="left")
+    present = first <= index
+    dt_myr = times[index] - times[first[present]]
+    pos = (
+        births.position[present]
+        + births.velocity[present] * (dt_myr / KMS_PER_PC_PER_MYR)[:, None]
+    )
+    return StarData(
+        id=births.id[present],
+        position=pos + np.asarray(center, dtype=float),
+        velocity=births.velocity[present].copy(),
+        mass=births.mass[present].copy(),
+        formation_time=births.t_birth[present].copy(),
+    )
+
+
+class PlummerGasSource:
+    """Gas particles of a homologously evolving Plummer sphere, generated in seeded blocks.
+
+    Particle ``i`` has unit-Plummer position ``u_i`` (drawn once from block ``i //
+    block_size``'s own seed); at time t its position is ``center + R_pl(t) u_i``, its mass
+    M_pl(t) / n, its density and potential the analytic Plummer values, and its velocity
+    ``(dlnR_pl/dt) R_pl(t) u_i``.
+
+    Parameters
+    ----------
+    gas : TwoPhaseGasModel or StaticPlummerGas
+    n : int
+        Number of particles.
+    seed : int or numpy.random.SeedSequence
+    center : (3,) float, pc
+    block_size : int
+    """
+
+    def __init__(self, gas, n, seed, *, center=(0.0, 0.0, 0.0), block_size=1 << 20):
+        if n < 1:
+            raise ValueError(f"n_gas must be >= 1, got {n}")
+        self.gas = gas
+        self.n = int(n)
+        self.block_size = int(block_size)
+        self.center = np.asarray(center, dtype=float)
+        self._seed = (
+            seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+        )
+        self._r_unit_max = float(plummer.lagrangian_radius(0.999, 1.0))
+
+    def unit_positions(self, start, stop):
+        """Unit-Plummer positions of particles [start, stop)."""
+        out = []
+        b0, b1 = start // self.block_size, (stop - 1) // self.block_size
+        for b in range(b0, b1 + 1):
+            lo = b * self.block_size
+            hi = min(self.n, lo + self.block_size)
+            seq = np.random.SeedSequence(self._seed.entropy, spawn_key=(*self._seed.spawn_key, b))
+            rng = np.random.default_rng(seq)
+            u = plummer.sample_positions(hi - lo, 1.0, rng)
+            out.append(u[max(start, lo) - lo : min(stop, hi) - lo])
+        return out[0] if len(out) == 1 else np.concatenate(out)
+
+    def max_radius(self, t):
+        """Largest particle radius at time t, pc (the sampling cut-off)."""
+        return self._r_unit_max * float(self.gas.scale_radius(t))
+
+    def expansion_rate(self, t, *, dt=1e-6):
+        """dlnR_pl/dt at t, 1/Myr (centred difference)."""
+        r = self.gas.scale_radius
+        lo, hi = float(r(t - dt)), float(r(t + dt))
+        return (np.log(hi) - np.log(lo)) / (2 * dt)
+
+    def at(self, t):
+        """The block source ``(start, stop) -> GasData`` for time t (Myr)."""
+        m_pl = float(self.gas.mass(t))
+        r_pl = float(self.gas.scale_radius(t))
+        h = self.expansion_rate(t) * r_pl * KMS_PER_PC_PER_MYR  # km/s per unit of u
+        m = m_pl / self.n
+
+        def block(start, stop):
+            u = self.unit_positions(start, stop)
+            x = u * r_pl
+            r = np.sqrt(np.einsum("ij,ij->i", x, x))
+            x += self.center
+            return GasData(
+                position=x,
+                mass=np.full(len(u), m),
+                density=plummer.density(r, m_pl, r_pl),
+                potential=plummer.potential(r, m_pl, r_pl),
+                velocity=u * h,
+            )
+
+        return block
+
+
+@dataclass
+class SyntheticSeries:
+    """What :func:`write_series` wrote.
+
+    Attributes
+    ----------
+    directory : Path
+    layout : str
+    paths : list of Path
+        One entry per snapshot (a file, or a snapdir), in time order.
+    times_myr : ndarray
+    t0_myr : float
+        Time of the first snapshot holding a star.
+    births : BirthRecords
+    center : ndarray, pc
+    box_size_pc : float
+    params : dict
+        Everything needed to reproduce the series (also in ``TRUTH_FILE``).
+    """
+
+    directory: Path
+    layout: str
+    paths: list
+    times_myr: np.ndarray
+    t0_myr: float
+    births: BirthRecords
+    center: np.ndarray
+    box_size_pc: float
+    params: dict = field(default_factory=dict)
+
+
+def default_times(gas, n_snapshots, *, t_end=None, n_before=1):
+    """Snapshot times (Myr): ``n_before`` outputs before t0, then t0, then evenly to ``t_end``.
+
+    ``t_end`` defaults to t_ge + 2 t_exp (or t_ge + 1 Myr for a static gas); the spacing
+    is (t_end - t0) / (n_snapshots - n_before - 1).
+    """
+    if n_snapshots < n_before + 2:
+        raise ValueError(f"n_snapshots must be >= {n_before + 2}, got {n_snapshots}")
+    t0 = float(gas.t0)
+    if t_end is None:
+        t_exp = getattr(gas, "t_exp", 0.5)
+        t_end = float(gas.t_ge) + 2.0 * t_exp
+    n_after = n_snapshots - n_before - 1
+    dt = (t_end - t0) / n_after
+    return t0 + dt * np.arange(-n_before, n_after + 1, dtype=float)
+
+
+def write_series(
+    directory,
+    *,
+    layout,
+    gas,
+    stars,
+    times_myr,
+    seed,
+    n_gas=4096,
+    n_files=4,
+    center_pc=None,
+    box_size_pc=None,
+    n_sinks=3,
+    double=False,
+    block_size=1 << 20,
+    overwrite=False,
+    torch_options=None,
+    progress=False,
+):
+    """Write a synthetic snapshot series.
+
+    Parameters
+    ----------
+    directory : path-like
+        Output directory: created; must not exist or be empty unless ``overwrite``.
+        Written atomically (a temporary sibling directory renamed into place).
+    layout : {"starforge", "starforge-multi", "torch"}
+    gas : TwoPhaseGasModel or StaticPlummerGas
+        Gas evolution on the simulation clock; its t0 is the birth of the first star.
+    stars : StarFormation or dict
+        Star formation parameters (a dict is passed to :class:`StarFormation`).
+    times_myr : sequence of float
+        Snapshot times, Myr, strictly increasing (see :func:`default_times`).
+    seed : int
+        Fixes stars, gas particles and sinks.
+    n_gas : int
+        STARFORGE gas particles.
+    n_files : int
+        Files per snapshot for "starforge-multi".
+    center_pc : (3,) float, optional
+        Cloud centre; default the box centre.
+    box_size_pc : float, optional
+        Domain size; default large enough to hold every particle at every time.
+    n_sinks : int
+        TORCH sink particles.
+    double : bool
+        STARFORGE: all fields in double precision.
+    block_size : int
+        Gas particles per block (memory bound).
+    overwrite : bool
+        Replace a non-empty ``directory``.
+    torch_options : dict, optional
+        Extra keywords for ``dcaf_extract.writers.torch.write_torch_snapshot``.
+    progress : bool
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    SyntheticSeries
+    """
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
+    if isinstance(stars, dict):
+        stars = StarFormation(**stars)
+    times = np.asarray(times_myr, dtype=float)
+    if times.ndim != 1 or len(times) < 1 or np.any(np.diff(times) <= 0):
+        raise ValueError("times_myr must be a non-empty, strictly increasing sequence")
+    directory = Path(directory)
+    if directory.exists():
+        if not directory.is_dir():
+            raise FileExistsError(f"{directory}: exists and is not a directory")
+        if any(directory.iterdir()) and not overwrite:
+            raise FileExistsError(f"{directory}: output directory is not empty (use overwrite)")
+
+    seeds = np.random.SeedSequence(seed).spawn(3)
+    births = sample_births(gas, stars, np.random.default_rng(seeds[0]))
+    source = PlummerGasSource(gas, n_gas, seeds[1], block_size=block_size)
+    r_max = max(source.max_radius(t) for t in times)
+    if births.n:
+        drift = np.max(
+            np.linalg.norm(births.position, axis=1)
+            + np.linalg.norm(births.velocity, axis=1)
+            * (times[-1] - births.t_birth.min())
+            / KMS_PER_PC_PER_MYR
+        )
+        r_max = max(r_max, float(drift))
+    if box_size_pc is None:
+        box_size_pc = float(2.2 * r_max)
+    if center_pc is None:
+        center_pc = np.full(3, 0.5 * box_size_pc)
+    center = np.asarray(center_pc, dtype=float).reshape(3)
+    source.center = center
+    if np.any(center - r_max < 0) or np.any(center + r_max > box_size_pc):
+        raise ValueError(
+            f"box_size_pc = {box_size_pc} does not hold the cloud (radius up to {r_max:.4g} pc "
+            f"about {center.tolist()})"
+        )
+    sinks = (
+        sample_sinks(n_sinks, gas, np.random.default_rng(seeds[2])) if layout == "torch" else None
+    )
+
+    params = {
+        "layout": layout,
+        "seed": seed,
+        "gas_model": {"class": type(gas).__name__, **gas.to_dict()},
+        "star_formation": stars.to_dict(),
+        "n_gas": n_gas,
+        "n_files": n_files if layout == "starforge-multi" else 1,
+        "times_myr": times.tolist(),
+        "center_pc": center.tolist(),
+        "box_size_pc": box_size_pc,
+        "n_sinks": n_sinks if layout == "torch" else 0,
+    }
+
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".tmp", dir=directory.parent))
+    try:
+        rel = _write_all(
+            tmp,
+            layout,
+            times,
+            births,
+            source,
+            center,
+            box_size_pc,
+            n_files,
+            sinks,
+            double,
+            block_size,
+            torch_options or {},
+            progress,
+            n_gas,
+            gas,
+        )
+        truth = {**params, "t0_myr": float(gas.t0), "births": births.to_dict()}
+        (tmp / TRUTH_FILE).write_text(json.dumps(truth, indent=1))
+        _install(tmp, directory)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp)
+    first_star = int(np.searchsorted(times, births.t_birth.min() - _TIME_TOL_MYR))
+    t0_myr = float(times[first_star]) if first_star < len(times) else np.nan
+    log.info("wrote %d %s snapshots to %s", len(times), layout, directory)
+    return SyntheticSeries(
+        directory=directory,
+        layout=layout,
+        paths=[directory / r for r in rel],
+        times_myr=times,
+        t0_myr=t0_myr,
+        births=births,
+        center=center,
+        box_size_pc=box_size_pc,
+        params=params,
+    )
+
+
+def _install(tmp, directory):
+    """Move the finished temporary directory into place (replacing an old one)."""
+    if directory.exists():
+        old = Path(
+            tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".old", dir=directory.parent)
+        )
+        os.replace(directory, old / "x")
+        os.replace(tmp, directory)
+        shutil.rmtree(old)
+    else:
+        os.replace(tmp, directory)
+
+
+def _write_all(
+    tmp,
+    layout,
+    times,
+    births,
+    source,
+    center,
+    box,
+    n_files,
+    sinks,
+    double,
+    block_size,
+    torch_options,
+    progress,
+    n_gas,
+    gas,
+):
+    from tqdm.auto import tqdm
+
+    rel = []
+    for i in tqdm(range(len(times)), desc=f"synth {layout}", disable=not progress):
+        t = float(times[i])
+        present = stars_at(births, times, i, center=center)
+        if layout == "torch":
+            from .writers.torch import write_torch_snapshot
+
+            sink_now = StarData(
+                id=sinks.id,
+                position=sinks.position + center,
+                velocity=sinks.velocity,
+                mass=sinks.mass,
+                formation_time=sinks.formation_time,
+            )
+            files = write_torch_snapshot(
+                tmp,
+                i,
+                time_myr=t,
+                gas_mass=float(gas.mass(t)),
+                gas_scale_radius=float(gas.scale_radius(t)),
+                center_pc=center,
+                box_size_pc=box,
+                stars=present,
+                sinks=sink_now,
+                **torch_options,
+            )
+            rel.append(Path(files[0]).relative_to(tmp))
+        else:
+            from .writers.starforge import write_starforge_snapshot
+
+            k = n_files if layout == "starforge-multi" else 1
+            files = write_starforge_snapshot(
+                tmp,
+                i,
+                time_myr=t,
+                gas=source.at(t),
+                n_gas=n_gas,
+                stars=present,
+                box_size_pc=box,
+                n_files=k,
+                double=double,
+                block_size=block_size,
+            )
+            first = Path(files[0]).relative_to(tmp)
+            rel.append(first.parent if k > 1 else first)
+    return rel
+
+
+# the default gas model of the CLI: a benchmark-like cloud
+def benchmark_gas(**overrides):
+    """A benchmark-like TwoPhaseGasModel (M0 1.4e4 Msun, R_pl0 5 pc, t_ge 4 Myr, t_exp
+    2 Myr, F_ret_max 2.2, t0 1 Myr), with keyword overrides."""
+    params = {"M0": 1.4e4, "R_pl0": 5.0, "t_ge": 5.0, "F_ret_max": 2.2, "t_exp": 2.0, "t0": 1.0}
+    params.update(overrides)
+    return TwoPhaseGasModel(**params)
+
+
+__all__ += ["benchmark_gas"]
