@@ -185,6 +185,7 @@ def start_cluster(
     walltime=None,
     account=None,
     local_directory=None,
+    log_directory=None,
     extra_prologue=(),
 ):
     """A Dask ``(client, closer)`` for the chosen execution backend.
@@ -196,9 +197,10 @@ def start_cluster(
     scheduler : str, optional
         Address of a running scheduler (``tcp://host:8786``); overrides the rest.
     cluster : {"slurm", "pbs"}, optional
-        A dask-jobqueue batch cluster: ``jobs`` jobs of ``cores`` cores (one
-        worker process each, one thread per core... a worker per job), ``memory``
-        per job, on ``queue``, with ``walltime`` and ``account`` if given.
+        A dask-jobqueue batch cluster: ``jobs`` jobs of ``cores`` cores, each
+        job running ``cores`` single-threaded worker processes, ``memory``
+        per job, on ``queue``, with ``walltime`` and ``account`` if given; job
+        logs in ``log_directory`` (default: the current directory).
     """
     from distributed import Client
 
@@ -237,6 +239,8 @@ def start_cluster(
             kwargs["account"] = account
         if local_directory:
             kwargs["local_directory"] = str(local_directory)
+        if log_directory:
+            kwargs["log_directory"] = str(log_directory)
         batch = classes[cluster](**kwargs)
         batch.scale(jobs=int(jobs or 1))
         client = Client(batch)
@@ -504,6 +508,7 @@ def synthetic_task(config, output_path):
             f.attrs["seed"] = int(config.get("seed", 0))
             f.attrs["value"] = float(rng.normal())
             f.attrs["config"] = json.dumps(config)
+            f.attrs["slurm_job_id"] = int(os.environ.get("SLURM_JOB_ID", -1))
             f.attrs["complete"] = True
         os.replace(tmp, output_path)
     except BaseException:
@@ -516,8 +521,13 @@ def synthetic_task(config, output_path):
 
 
 def synthetic_analyze(path):
-    """Measurements of a :func:`synthetic_task` file: ``value`` and ``seed_mod``."""
+    """Measurements of a :func:`synthetic_task` file: ``value``, ``seed_mod``, ``slurm_job_id``
+    (-1 outside SLURM)."""
     import h5py
 
     with h5py.File(path, "r") as f:
-        return {"value": float(f.attrs["value"]), "seed_mod": float(int(f.attrs["seed"]) % 97)}
+        return {
+            "value": float(f.attrs["value"]),
+            "seed_mod": float(int(f.attrs["seed"]) % 97),
+            "slurm_job_id": int(f.attrs.get("slurm_job_id", -1)),
+        }
