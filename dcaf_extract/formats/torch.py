@@ -1,0 +1,431 @@
+"""TORCH snapshots: FLASH 4 HDF5 plot/particle files or checkpoints, read through yt.
+
+A TORCH output is a FLASH plot file ``<base>_hdf5_plt_cnt_NNNN`` with its particle file
+``<base>_hdf5_part_NNNN`` (or a checkpoint ``<base>_hdf5_chk_NNNN`` with the particles
+inside), plus AMUSE's ``stars{NNNN}.amuse`` beside them. FLASH is cgs.
+
+Gas: the leaf cells of the PARAMESH grid. yt's FLASH frontend masks every cell covered by
+a finer block (parent blocks hold restricted copies of their children), so each volume is
+counted once; :func:`read_snapshot` checks that the cell volumes it gets add up to the
+domain volume. Position = cell centre, mass = ``dens`` x cell volume, density ``dens``,
+potential ``gpot`` (the gas self-gravity potential; ``bgpt``, the stars' potential on the
+grid, is returned in ``Snapshot.meta["bgpt"]`` when asked for), smoothing length = cell
+edge.
+
+Stars: FLASH particles with ``csgm == 0``; sinks (``csgm != 0``) go to ``Snapshot.sinks``.
+``star_source="amuse"`` takes the stars from ``stars{NNNN}.amuse`` instead (AMUSE store
+v2, read with h5py by :mod:`dcaf_extract.amuse_store`); their formation times are taken
+from the particle file by tag where it has them (NaN otherwise).
+
+Missing particle file: FLASH with particles writes a particle file with every plot file
+(with zero rows before the first star), so a plot file whose particle file is absent is an
+error (a series would otherwise silently find t0 late), unless ``allow_missing_particles``
+is given, which reads it as holding no stars and no sinks (with a logged warning), or the
+stars come from an AMUSE file.
+
+Units: converted once, here, with astropy's constants (IAU nominal Msun, pc, Julian Myr).
+"""
+
+import contextlib
+import logging
+import re
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from ..amuse_store import read_stars as read_amuse_stars
+from ..snapshot import GasData, Snapshot, SnapshotError, StarData
+
+__all__ = [
+    "CODE",
+    "DENS_CGS_PER_MSUN_PC3",
+    "ERG_PER_G_PER_KMS2",
+    "KMS_CMS",
+    "MSUN_G",
+    "MYR_S",
+    "PARTICLE_NAMES",
+    "PC_CM",
+    "amuse_file_for",
+    "find_snapshots",
+    "is_snapshot",
+    "particle_file_for",
+    "read_snapshot",
+    "read_time_myr",
+    "snapshot_files",
+]
+
+log = logging.getLogger(__name__)
+
+CODE = "torch"
+
+#: Solar mass in g (IAU 2015 nominal, astropy.constants.M_sun).
+MSUN_G = 1.988409870698051e33
+#: Parsec in cm (astropy.units.pc).
+PC_CM = 3.085677581491367e18
+#: Megayear in s (Julian year, astropy.units.Myr).
+MYR_S = 3.15576e13
+#: km/s in cm/s.
+KMS_CMS = 1.0e5
+#: (km/s)^2 in erg/g.
+ERG_PER_G_PER_KMS2 = KMS_CMS**2
+#: Msun/pc^3 in g/cm^3.
+DENS_CGS_PER_MSUN_PC3 = MSUN_G / PC_CM**3
+
+#: Particle properties TORCH's FLASH particle files hold (FLASH sorts them by name).
+PARTICLE_NAMES = (
+    "accr_rate",
+    "accx",
+    "accy",
+    "accz",
+    "blk",
+    "creation_time",
+    "csgm",
+    "dtold",
+    "gpot",
+    "mass",
+    "old_pmass",
+    "posx",
+    "posy",
+    "posz",
+    "proc",
+    "tag",
+    "velx",
+    "vely",
+    "velz",
+)
+
+_GRID_RE = re.compile(r"^(?P<base>.+)_hdf5_(?P<kind>plt_cnt|chk)_(?P<num>\d+)$")
+_REQUIRED_GRID = ("bounding box", "refine level", "node type", "gid", "unknown names")
+_REQUIRED_PARTICLES = ("particle names", "tracer particles", "localnp")
+_STAR_SOURCES = ("particles", "amuse")
+
+
+def particle_file_for(path):
+    """The particle file that belongs with a plot file (None for checkpoints)."""
+    path = Path(path)
+    m = _GRID_RE.match(path.name)
+    if m is None or m["kind"] != "plt_cnt":
+        return None
+    return path.with_name(f"{m['base']}_hdf5_part_{m['num']}")
+
+
+def amuse_file_for(path):
+    """TORCH's AMUSE star file ``stars{NNNN}.amuse`` beside a plot or checkpoint file."""
+    path = Path(path)
+    m = _GRID_RE.match(path.name)
+    if m is None:
+        raise SnapshotError(f"{path}: not a FLASH plot or checkpoint file name")
+    return path.with_name(f"stars{int(m['num']):04d}.amuse")
+
+
+def find_snapshots(directory):
+    """Plot files and checkpoints in ``directory`` (particle files alone are not snapshots).
+
+    Returns every ``*_hdf5_plt_cnt_NNNN`` and ``*_hdf5_chk_NNNN`` file that is an HDF5
+    file; when a directory holds both plot files and checkpoints of the same output
+    number, the plot files are taken (checkpoints are restart dumps of the same state).
+    Sorted by name; the series orders by time.
+    """
+    directory = Path(directory)
+    plots, checks = {}, {}
+    for p in sorted(directory.iterdir()):
+        m = _GRID_RE.match(p.name)
+        if m is None or not p.is_file():
+            continue
+        (plots if m["kind"] == "plt_cnt" else checks)[int(m["num"])] = p
+    if plots and checks:
+        log.info("%s: both plot files and checkpoints present; using the plot files", directory)
+        return [plots[k] for k in sorted(plots)]
+    found = plots or checks
+    return [found[k] for k in sorted(found)]
+
+
+def is_snapshot(path):
+    """True if ``path`` is a FLASH plot file or checkpoint (name and HDF5 header)."""
+    path = Path(path)
+    if _GRID_RE.match(path.name) is None or not path.is_file():
+        return False
+    try:
+        with h5py.File(path, "r") as f:
+            return "bounding box" in f and "real scalars" in f
+    except (OSError, ValueError):
+        return False
+
+
+def _open(path):
+    path = Path(path)
+    if not path.exists():
+        raise SnapshotError(f"{path}: file not found")
+    try:
+        return h5py.File(path, "r")
+    except (OSError, ValueError) as exc:
+        raise SnapshotError(
+            f"{path}: not a readable HDF5 file (empty, truncated or not HDF5: {exc})"
+        ) from exc
+
+
+def _scalar(f, table, name, path):
+    if table not in f:
+        raise SnapshotError(f"{path}: no '{table}' dataset (not a FLASH file)")
+    data = f[table][:]
+    for row in data:
+        if row["name"].decode("ascii", "ignore").strip() == name:
+            return row["value"]
+    raise SnapshotError(f"{path}: '{table}' has no entry {name!r}")
+
+
+def read_time_myr(path):
+    """Simulation time (Myr) from the ``real scalars`` entry ``time`` (s)."""
+    with _open(path) as f:
+        return float(_scalar(f, "real scalars", "time", path)) / MYR_S
+
+
+def snapshot_files(path):
+    """Every file of the snapshot: the plot file or checkpoint, particle and AMUSE files."""
+    path = Path(path)
+    files = [path]
+    part = particle_file_for(path)
+    if part is not None and part.exists():
+        files.append(part)
+    amuse = amuse_file_for(path)
+    if amuse.exists():
+        files.append(amuse)
+    return files
+
+
+@contextlib.contextmanager
+def _quiet_yt():
+    """yt logs its parameters at INFO on every load; keep the user's console readable."""
+    ytlog = logging.getLogger("yt")
+    level = ytlog.level
+    ytlog.setLevel(max(level, logging.WARNING))
+    try:
+        yield
+    finally:
+        ytlog.setLevel(level)
+
+
+def _validate(path, part_path):
+    """h5py checks before yt sees the files, so errors name the file and the problem."""
+    with _open(path) as f:
+        missing = [name for name in _REQUIRED_GRID if name not in f]
+        if missing:
+            raise SnapshotError(f"{path}: FLASH file lacks {', '.join(repr(m) for m in missing)}")
+        names = [n.decode("ascii", "ignore").strip() for n in f["unknown names"][:].ravel()]
+        for var in ("dens",):
+            if var not in names or var not in f:
+                raise SnapshotError(f"{path}: FLASH file has no {var!r} variable")
+        nblocks = f["refine level"].shape[0]
+        dshape = f["dens"].shape
+        if len(dshape) != 4 or dshape[0] != nblocks:
+            raise SnapshotError(
+                f"{path}: 'dens' has shape {dshape}, expected ({nblocks}, nzb, nyb, nxb)"
+            )
+        has_gpot = "gpot" in names and "gpot" in f
+        precision = str(f["dens"].dtype)
+        chk_particles = all(name in f for name in _REQUIRED_PARTICLES)
+    if part_path is not None:
+        with _open(part_path) as g:
+            missing = [name for name in _REQUIRED_PARTICLES if name not in g]
+            if missing:
+                raise SnapshotError(
+                    f"{part_path}: FLASH particle file lacks {', '.join(map(repr, missing))}"
+                )
+            if "bounding box" in g:
+                raise SnapshotError(f"{part_path}: is a FLASH grid file, not a particle file")
+            if g["localnp"].shape[0] != nblocks:
+                raise SnapshotError(
+                    f"{part_path}: localnp has {g['localnp'].shape[0]} blocks, "
+                    f"the plot file {path.name} has {nblocks}"
+                )
+            t_part = float(_scalar(g, "real scalars", "time", part_path))
+        t_plot = read_time_myr(path) * MYR_S
+        if not np.isclose(t_part, t_plot, rtol=1e-12, atol=0.0):
+            raise SnapshotError(
+                f"{part_path}: time {t_part / MYR_S} Myr differs from the plot file's "
+                f"{t_plot / MYR_S} Myr"
+            )
+    return has_gpot, chk_particles, precision
+
+
+def _particles(ad, path, has_particles):
+    if not has_particles:
+        return StarData.empty(), StarData.empty(), {}
+    fields = {}
+    for name in ("tag", "posx", "posy", "posz", "velx", "vely", "velz", "mass", "csgm"):
+        fields[name] = np.asarray(ad["io", f"particle_{name}"].d, dtype=np.float64)
+    try:
+        fields["creation_time"] = np.asarray(ad["io", "particle_creation_time"].d, float)
+    except Exception:  # yt raises its own field-not-found types
+        fields["creation_time"] = np.full(len(fields["tag"]), np.nan)
+    pos = np.column_stack([fields[f"pos{a}"] for a in "xyz"]) / PC_CM
+    if not np.all(np.isfinite(pos)):
+        raise SnapshotError(f"{path}: NaN or infinite particle positions")
+    vel = np.column_stack([fields[f"vel{a}"] for a in "xyz"]) / KMS_CMS
+    tags = fields["tag"]
+    if not np.all(np.isfinite(tags)) or np.any(tags != np.round(tags)):
+        raise SnapshotError(f"{path}: particle tags are not integer-valued")
+    mass = fields["mass"] / MSUN_G
+    tform = fields["creation_time"] / MYR_S
+    order = np.argsort(tags, kind="stable")
+    is_sink = fields["csgm"][order] != 0
+
+    def pick(sel):
+        idx = order[sel]
+        return StarData(
+            id=tags[idx].astype(np.int64),
+            position=pos[idx],
+            velocity=vel[idx],
+            mass=mass[idx],
+            formation_time=tform[idx],
+        )
+
+    tform_by_tag = dict(zip(tags.astype(np.int64).tolist(), tform.tolist(), strict=True))
+    return pick(~is_sink), pick(is_sink), tform_by_tag
+
+
+def read_snapshot(
+    path,
+    *,
+    center=None,
+    star_source="particles",
+    allow_missing_particles=False,
+    with_bgpt=False,
+):
+    """Read one TORCH output into D-CAF units.
+
+    Parameters
+    ----------
+    path : path-like
+        The plot file (``*_hdf5_plt_cnt_NNNN``) or checkpoint (``*_hdf5_chk_NNNN``).
+    center : (3,) float or None
+        Analysis centre, pc; None = the domain centre.
+    star_source : {"particles", "amuse"}
+        Stars from the FLASH particles (``csgm == 0``) or from ``stars{NNNN}.amuse``.
+    allow_missing_particles : bool
+        Read a plot file without its particle file as holding no stars and sinks.
+    with_bgpt : bool
+        Also return the stellar potential on the grid, ``meta["bgpt"]`` ((km/s)^2).
+
+    Returns
+    -------
+    Snapshot
+        Gas = leaf cells; ``sinks`` = FLASH particles with ``csgm != 0``.
+
+    Raises
+    ------
+    SnapshotError
+        Naming the file: missing/truncated/non-HDF5 files, a missing particle or AMUSE
+        file, no ``dens``, NaN particle positions, leaf cells that do not tile the domain.
+    """
+    path = Path(path)
+    if star_source not in _STAR_SOURCES:
+        raise ValueError(f"star_source must be one of {_STAR_SOURCES}, got {star_source!r}")
+    m = _GRID_RE.match(path.name)
+    if m is None:
+        raise SnapshotError(
+            f"{path}: not a FLASH plot file or checkpoint name "
+            "(*_hdf5_plt_cnt_NNNN, *_hdf5_chk_NNNN)"
+        )
+    is_plot = m["kind"] == "plt_cnt"
+    part_path = particle_file_for(path) if is_plot else None
+    if part_path is not None and not part_path.exists():
+        if not path.exists():
+            raise SnapshotError(f"{path}: file not found")
+        if allow_missing_particles or star_source == "amuse":
+            log.warning("%s: particle file %s missing; no FLASH particles", path, part_path.name)
+        else:
+            raise SnapshotError(
+                f"{path}: particle file {part_path.name} is missing (pass "
+                "allow_missing_particles=True to read it as having no stars)"
+            )
+        part_path = None
+    has_gpot, chk_particles, precision = _validate(path, part_path)
+    has_particles = part_path is not None or (not is_plot and chk_particles)
+    if has_particles:
+        with _open(part_path or path) as g:
+            has_particles = int(np.sum(g["localnp"][:])) > 0 and g["tracer particles"].shape[0] > 0
+
+    from yt.frontends.flash.api import FLASHDataset
+
+    try:
+        with _quiet_yt():
+            kwargs = {"particle_filename": str(part_path)} if part_path is not None else {}
+            ds = FLASHDataset(str(path), **kwargs)
+            ad = ds.all_data()
+            x = np.column_stack([ad["index", a].to_value("cm") for a in "xyz"]) / PC_CM
+            dx = ad["index", "dx"].to_value("cm") / PC_CM
+            vol_cm3 = ad["index", "cell_volume"].to_value("cm**3")
+            dens_cgs = ad["flash", "dens"].to_value("g/cm**3")
+            gpot = (
+                ad["flash", "gpot"].to_value("cm**2/s**2") / ERG_PER_G_PER_KMS2
+                if has_gpot
+                else None
+            )
+            bgpt = None
+            if with_bgpt and ("flash", "bgpt") in ds.field_list:
+                bgpt = ad["flash", "bgpt"].to_value("cm**2/s**2") / ERG_PER_G_PER_KMS2
+            stars, sinks, tform_by_tag = _particles(ad, part_path or path, has_particles)
+            domain_lo = ds.domain_left_edge.to_value("cm") / PC_CM
+            domain_hi = ds.domain_right_edge.to_value("cm") / PC_CM
+            meta = {
+                "n_blocks": int(ds.index.num_grids),
+                "max_level": int(ds.index.max_level) + 1,
+                "particle_file": str(part_path) if part_path is not None else None,
+                "kind": "plt" if is_plot else "chk",
+                "precision": precision,
+            }
+            ds.close()
+    except SnapshotError:
+        raise
+    except (OSError, KeyError, ValueError, RuntimeError, IndexError) as exc:
+        raise SnapshotError(
+            f"{path}: yt could not read this FLASH file ({type(exc).__name__}: {exc})"
+        ) from exc
+
+    total = vol_cm3.sum()
+    domain = np.prod((domain_hi - domain_lo) * PC_CM)
+    if not np.isclose(total, domain, rtol=1e-9):
+        raise SnapshotError(
+            f"{path}: leaf cells cover {total / domain:.6g} of the domain (a broken block tree)"
+        )
+    if not np.all(np.isfinite(dens_cgs)):
+        raise SnapshotError(f"{path}: 'dens' holds NaN or infinite values")
+    mass = dens_cgs * vol_cm3 / MSUN_G
+    gas = GasData(
+        position=x,
+        mass=mass,
+        density=dens_cgs / DENS_CGS_PER_MSUN_PC3,
+        potential=gpot,
+        smoothing_length=dx,
+    )
+    if star_source == "amuse":
+        amuse_path = amuse_file_for(path)
+        if not amuse_path.exists():
+            raise SnapshotError(f"{path}: AMUSE star file {amuse_path.name} is missing")
+        astars, _ = read_amuse_stars(amuse_path)
+        tform = np.array([tform_by_tag.get(int(i), np.nan) for i in astars.id], dtype=float)
+        order = np.argsort(astars.id, kind="stable")
+        stars = StarData(
+            id=astars.id[order],
+            position=astars.position[order],
+            velocity=astars.velocity[order],
+            mass=astars.mass[order],
+            formation_time=tform[order],
+        )
+        meta["amuse_file"] = str(amuse_path)
+    meta["star_source"] = star_source
+    if bgpt is not None:
+        meta["bgpt"] = bgpt
+    ctr = 0.5 * (domain_lo + domain_hi) if center is None else np.asarray(center, float).reshape(3)
+    return Snapshot(
+        path=path,
+        code=CODE,
+        time=read_time_myr(path),
+        gas=gas,
+        stars=stars,
+        center=ctr,
+        sinks=sinks,
+        meta=meta,
+    )
