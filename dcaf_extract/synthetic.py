@@ -356,18 +356,23 @@ class SyntheticSeries:
 def default_times(gas, n_snapshots, *, t_end=None, n_before=1):
     """Snapshot times (Myr): ``n_before`` outputs before t0, then t0, then evenly to ``t_end``.
 
-    ``t_end`` defaults to t_ge + 2 t_exp (or t_ge + 1 Myr for a static gas); the spacing
-    is (t_end - t0) / (n_snapshots - n_before - 1).
+    The outputs before t0 are evenly spaced from 0 (or from t0 - n_before dt if t0 <= 0,
+    dt the spacing after t0); ``t_end`` defaults to t_ge + 2 t_exp (t_ge + 1 Myr for a
+    static gas). The spacing after t0 is (t_end - t0) / (n_snapshots - n_before - 1).
     """
     if n_snapshots < n_before + 2:
         raise ValueError(f"n_snapshots must be >= {n_before + 2}, got {n_snapshots}")
     t0 = float(gas.t0)
     if t_end is None:
-        t_exp = getattr(gas, "t_exp", 0.5)
-        t_end = float(gas.t_ge) + 2.0 * t_exp
+        t_end = float(gas.t_ge) + 2.0 * getattr(gas, "t_exp", 0.5)
+    if not t_end > t0:
+        raise ValueError(f"t_end ({t_end}) must be after t0 ({t0})")
     n_after = n_snapshots - n_before - 1
     dt = (t_end - t0) / n_after
-    return t0 + dt * np.arange(-n_before, n_after + 1, dtype=float)
+    after = t0 + dt * np.arange(0, n_after + 1, dtype=float)
+    start = 0.0 if t0 > 0 else t0 - n_before * dt
+    before = start + (t0 - start) * np.arange(n_before, dtype=float) / max(n_before, 1)
+    return np.concatenate([before, after])
 
 
 def write_series(
@@ -442,7 +447,9 @@ def write_series(
         if not directory.is_dir():
             raise FileExistsError(f"{directory}: exists and is not a directory")
         if any(directory.iterdir()) and not overwrite:
-            raise FileExistsError(f"{directory}: output directory is not empty (use overwrite)")
+            raise FileExistsError(
+                f"{directory}: output directory is not empty (pass overwrite=True, or --overwrite)"
+            )
 
     seeds = np.random.SeedSequence(seed).spawn(3)
     births = sample_births(gas, stars, np.random.default_rng(seeds[0]))

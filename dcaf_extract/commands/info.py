@@ -1,16 +1,106 @@
-"""``dcaf-extract info``: not yet implemented (see the issue tracker)."""
+"""``dcaf-extract info DIR``: summarise a directory of snapshots (``--json`` for machines)."""
+
+import json
+import sys
+
+import numpy as np
+
+__all__ = ["add_parser", "main", "summarise"]
 
 
 def add_parser(subparsers, name, help_text):
     """Register the subcommand."""
     p = subparsers.add_parser(name, help=help_text, description=help_text)
+    p.add_argument("directory", help="directory holding the snapshots of one run")
+    p.add_argument(
+        "--code",
+        choices=("starforge", "torch", "yt"),
+        default=None,
+        help="snapshot format (default: detect STARFORGE or TORCH)",
+    )
+    p.add_argument(
+        "--star-source",
+        choices=("particles", "amuse"),
+        default="particles",
+        help="TORCH: stars from the particle files or the stars*.amuse files",
+    )
+    p.add_argument("--index-dir", default=None, help="where yt caches its particle indices")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=main)
     return p
 
 
+def summarise(series, *, progress=False):
+    """Per-snapshot counts and masses of a :class:`~dcaf_extract.series.SnapshotSeries`.
+
+    Returns
+    -------
+    dict
+        code, directory, n_snapshots, paths, times_myr, t0_index, t0_myr (None without
+        stars), n_gas, n_stars, gas_mass_msun, star_mass_msun, n_sinks, center_pc.
+    """
+    from tqdm.auto import tqdm
+
+    n_gas, n_stars, m_gas, m_star, n_sinks, centers = [], [], [], [], [], []
+    for snap in tqdm(series, total=len(series), desc="info", disable=not progress):
+        n_gas.append(int(snap.gas.n))
+        n_stars.append(int(snap.stars.n))
+        m_gas.append(float(np.sum(snap.gas.mass)))
+        m_star.append(float(np.sum(snap.stars.mass)))
+        n_sinks.append(0 if snap.sinks is None else int(snap.sinks.n))
+        centers.append(np.asarray(snap.center, dtype=float).tolist())
+    first = next((i for i, n in enumerate(n_stars) if n > 0), None)
+    return {
+        "code": series.code,
+        "directory": str(series.directory),
+        "n_snapshots": len(series),
+        "paths": [str(p) for p in series.paths],
+        "times_myr": [float(t) for t in series.times_myr],
+        "t0_index": first,
+        "t0_myr": None if first is None else float(series.times_myr[first]),
+        "n_gas": n_gas,
+        "n_stars": n_stars,
+        "gas_mass_msun": m_gas,
+        "star_mass_msun": m_star,
+        "n_sinks": n_sinks,
+        "center_pc": centers[0] if centers else None,
+    }
+
+
+def _text(s):
+    lines = [
+        f"{s['directory']}: {s['n_snapshots']} {s['code']} snapshots, "
+        f"t = {s['times_myr'][0]:.4g} .. {s['times_myr'][-1]:.4g} Myr",
+        "t0 (first star): "
+        + (
+            "none (no snapshot holds a star)"
+            if s["t0_myr"] is None
+            else f"{s['t0_myr']:.6g} Myr (snapshot {s['t0_index']})"
+        ),
+        "centre: " + ", ".join(f"{c:.6g}" for c in s["center_pc"]) + " pc",
+        f"{'#':>4} {'t [Myr]':>10} {'t-t0':>9} {'N_gas':>10} {'M_gas [Msun]':>13} "
+        f"{'N_star':>7} {'M_star [Msun]':>13}  file",
+    ]
+    t0 = s["t0_myr"]
+    for i, t in enumerate(s["times_myr"]):
+        dt = "" if t0 is None else f"{t - t0:9.4g}"
+        lines.append(
+            f"{i:>4} {t:10.4g} {dt:>9} {s['n_gas'][i]:>10d} {s['gas_mass_msun'][i]:13.6g} "
+            f"{s['n_stars'][i]:>7d} {s['star_mass_msun'][i]:13.6g}  {s['paths'][i]}"
+        )
+    return "\n".join(lines)
+
+
 def main(args):
     """Run the subcommand."""
-    import sys
+    from ..series import SnapshotSeries
 
-    print("dcaf-extract info is not yet implemented", file=sys.stderr)
-    return 2
+    series = SnapshotSeries.open(
+        args.directory, code=args.code, star_source=args.star_source, index_dir=args.index_dir
+    )
+    summary = summarise(series, progress=not args.json and sys.stderr.isatty())
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(_text(summary))
+    return 0

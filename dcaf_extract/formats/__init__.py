@@ -51,7 +51,12 @@ def get_format(code):
 
 
 def available_formats(codes=DETECTABLE):
-    """The importable format modules among ``codes``, as a dict code -> module."""
+    """The importable format modules among ``codes``, as a dict code -> module.
+
+    A format module may also provide ``scan(directory) -> (paths, rejects)``, rejects
+    being ``(path, reason, other_code_or_None)`` for files it saw but does not read;
+    :func:`detect` uses them to explain an empty directory and to spot mixed codes.
+    """
     found = {}
     for code in codes:
         try:
@@ -86,19 +91,36 @@ def detect(directory, *, codes=DETECTABLE):
     if not directory.is_dir():
         raise SnapshotError(f"{directory}: not a directory")
     hits = {}
+    rejects = []
     for code, module in available_formats(codes).items():
-        paths = module.find_snapshots(directory)
+        scanner = getattr(module, "scan", None)
+        if scanner is not None:
+            paths, rejected = scanner(directory)
+            rejects.extend((code, *r) for r in rejected)
+        else:
+            paths = module.find_snapshots(directory)
         if paths:
-            hits[code] = (module, paths)
+            hits[code] = (module, list(paths))
+    # files another format recognised as a code whose module is not available
+    foreign = {}
+    for _, path, _, other in rejects:
+        if other and other not in hits and other not in available_formats(codes):
+            foreign.setdefault(other, []).append(path)
     if not hits:
+        detail = ""
+        if rejects:
+            detail = "; skipped: " + "; ".join(
+                f"{path.name} ({reason})" for _, path, reason, _ in rejects[:5]
+            )
         raise SnapshotError(
             f"{directory}: no snapshots found (looked for {', '.join(codes)} outputs; "
-            "for other yt datasets pass code='yt' with a field map)"
+            f"for other yt datasets pass code='yt' with a field map){detail}"
         )
-    if len(hits) > 1:
+    if len(hits) + len(foreign) > 1:
+        named = {code: paths for code, (_, paths) in hits.items()} | foreign
         parts = "; ".join(
             f"{code}: {', '.join(p.name for p in paths[:3])}" + (" ..." if len(paths) > 3 else "")
-            for code, (_, paths) in hits.items()
+            for code, paths in named.items()
         )
         raise SnapshotError(f"{directory}: snapshots of more than one code mixed ({parts})")
     ((code, (module, paths)),) = hits.items()

@@ -1,0 +1,206 @@
+"""The snapshots of one run, in time order, read lazily.
+
+:meth:`SnapshotSeries.open` finds the snapshots in a directory (through the format
+modules of :mod:`dcaf_extract.formats`; file names do not matter), reads each one's
+simulation time from its header, orders them by it, and finds t0, the first snapshot
+holding a star. ``series[i]`` reads snapshot i only when asked; iteration holds one
+snapshot in memory at a time.
+"""
+
+import inspect
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from . import formats
+from .snapshot import SnapshotError
+
+__all__ = ["SnapshotSeries", "STAR_SOURCES"]
+
+log = logging.getLogger(__name__)
+
+STAR_SOURCES = ("particles", "amuse")
+
+#: Two snapshot times closer than this (Myr, relative to max(1, |t|)) count as equal.
+SAME_TIME_TOL = 1e-9
+
+
+def _call(fn, *args, **options):
+    """Call ``fn`` with the keyword options it accepts (format modules differ)."""
+    params = inspect.signature(fn).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return fn(*args, **options)
+    return fn(*args, **{k: v for k, v in options.items() if k in params})
+
+
+class SnapshotSeries:
+    """A time-ordered series of snapshots of one run.
+
+    Build with :meth:`open`. Attributes: ``code``, ``paths`` (time order), ``times_myr``,
+    ``directory``, ``center``; ``t0_index`` / ``t0_myr`` (computed on first use).
+    """
+
+    def __init__(self, directory, code, module, paths, times_myr, *, center=None, options=None):
+        self.directory = Path(directory)
+        self.code = code
+        self.module = module
+        self.paths = list(paths)
+        self.times_myr = np.asarray(times_myr, dtype=float)
+        self.center = None if center is None else np.asarray(center, dtype=float).reshape(3)
+        self.options = dict(options or {})
+        self._n_stars = [None] * len(self.paths)
+        self._t0_index = None
+
+    @classmethod
+    def open(
+        cls,
+        directory,
+        *,
+        code=None,
+        center=None,
+        field_map=None,
+        star_source="particles",
+        index_dir=None,
+    ):
+        """Find, check and order the snapshots in ``directory``.
+
+        Parameters
+        ----------
+        directory : path-like
+        code : {"starforge", "torch", "yt"} or None
+            None detects STARFORGE or TORCH; generic yt datasets need ``code="yt"``.
+        center : (3,) float, optional
+            Analysis centre, pc, for every snapshot; default each snapshot's domain centre.
+        field_map : dcaf_extract.formats.generic.FieldMap, optional
+            Field mapping for ``code="yt"``.
+        star_source : {"particles", "amuse"}
+            TORCH: stars from the FLASH particle file or from the ``stars*.amuse`` files.
+        index_dir : path-like, optional
+            Where yt caches particle indices (default beside the snapshot if writable).
+
+        Raises
+        ------
+        SnapshotError
+            No snapshots, mixed codes, unreadable files, or two snapshots at the same time
+            (the message names the files).
+        """
+        directory = Path(directory)
+        if star_source not in STAR_SOURCES:
+            raise ValueError(f"star_source must be one of {STAR_SOURCES}, got {star_source!r}")
+        if not directory.is_dir():
+            raise SnapshotError(f"{directory}: not a directory")
+        if code is None:
+            code, module, paths = formats.detect(directory)
+        else:
+            module = formats.get_format(code)
+            paths = module.find_snapshots(directory)
+            if not paths:
+                raise SnapshotError(f"{directory}: no {code} snapshots found")
+        options = {"index_dir": index_dir, "star_source": star_source}
+        if field_map is not None:
+            options["field_map"] = field_map
+        times = np.array([_call(module.read_time_myr, p, **options) for p in paths], dtype=float)
+        order = np.argsort(times, kind="stable")
+        paths = [paths[i] for i in order]
+        times = times[order]
+        if len(times) > 1:
+            gaps = np.diff(times)
+            same = np.nonzero(gaps <= SAME_TIME_TOL * np.maximum(1.0, np.abs(times[1:])))[0]
+            if len(same):
+                i = same[0]
+                raise SnapshotError(
+                    f"{paths[i]} and {paths[i + 1]}: two snapshots at the same time "
+                    f"t = {times[i]:.6g} Myr (duplicated output, or two runs in one directory?)"
+                )
+        log.info(
+            "%s: %d %s snapshots, t = %.4g .. %.4g Myr",
+            directory,
+            len(paths),
+            code,
+            times[0],
+            times[-1],
+        )
+        return cls(directory, code, module, paths, times, center=center, options=options)
+
+    def __len__(self):
+        return len(self.paths)
+
+    def __getitem__(self, i):
+        """Read snapshot ``i`` (time order) from disk."""
+        if isinstance(i, slice):
+            raise TypeError(
+                "SnapshotSeries indices are integers (snapshots are read one at a time)"
+            )
+        n = len(self.paths)
+        if not -n <= i < n:
+            raise IndexError(f"snapshot index {i} out of range for {n} snapshots")
+        i %= n
+        snap = _call(self.module.read_snapshot, self.paths[i], center=self.center, **self.options)
+        self._n_stars[i] = snap.stars.n
+        return snap
+
+    def __iter__(self):
+        for i in range(len(self)):
+            yield self[i]
+
+    def n_stars(self, i):
+        """Number of stars in snapshot ``i`` (from the header where the format allows)."""
+        if self._n_stars[i] is None:
+            counter = getattr(self.module, "read_n_stars", None)
+            if counter is not None:
+                self._n_stars[i] = int(_call(counter, self.paths[i], **self.options))
+            else:
+                self._n_stars[i] = self[i].stars.n
+        return self._n_stars[i]
+
+    @property
+    def t0_index(self):
+        """Index of the first snapshot holding at least one star.
+
+        Raises
+        ------
+        SnapshotError
+            If no snapshot holds a star.
+        """
+        if self._t0_index is None:
+            for i in range(len(self)):
+                if self.n_stars(i) > 0:
+                    self._t0_index = i
+                    break
+            else:
+                raise SnapshotError(
+                    f"{self.directory}: none of the {len(self)} snapshots holds a star, so t0 "
+                    "(the first snapshot with a star) is undefined"
+                )
+        return self._t0_index
+
+    @property
+    def t0_myr(self):
+        """Simulation time of the t0 snapshot, Myr."""
+        return float(self.times_myr[self.t0_index])
+
+    def files(self, i):
+        """Every file of snapshot ``i``."""
+        path = self.paths[i]
+        lister = getattr(self.module, "snapshot_files", None)
+        if lister is not None:
+            return [Path(p) for p in _call(lister, path, **self.options)]
+        if path.is_dir():
+            return sorted(p for p in path.rglob("*") if p.is_file())
+        return [path]
+
+    def file_info(self):
+        """Provenance: ``[{"path", "size", "mtime"}]`` for every file of every snapshot."""
+        info = []
+        for i in range(len(self)):
+            for p in self.files(i):
+                st = p.stat()
+                info.append({"path": str(p.resolve()), "size": st.st_size, "mtime": st.st_mtime})
+        return info
+
+    def __repr__(self):
+        return (
+            f"SnapshotSeries({str(self.directory)!r}, code={self.code!r}, n={len(self)}, "
+            f"t={self.times_myr[0]:.4g}..{self.times_myr[-1]:.4g} Myr)"
+        )
