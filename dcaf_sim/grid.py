@@ -39,8 +39,8 @@ Grid file (TOML)::
     path = "extract_out"       # OUTDIR with benchmark.ecsv (relative to this file)
     name = "starforge"         # optional
 
-    [run]                      # merged into every realization's run config
-    integrator = "ph4"
+    [config.run]               # merged into every realization's run config
+    integrator = "ph4"         # (the tables gas, stars, run, model of dcaf_sim.config)
 
 Table 2 models (SPEC 2.4) derive M_cl = M_star / SFE, R_cl = (8 G M_cl
 t_ff^2 / pi^2)^(1/3) (the uniform sphere of mass M_cl with free-fall time
@@ -201,12 +201,12 @@ class Task:
 
 @dataclass(frozen=True)
 class Grid:
-    """An expanded grid: its models, base seed, run options and where it came from."""
+    """An expanded grid: its models, base seed, run-config overrides and its source."""
 
     name: str
     models: tuple
     seed: int = 0
-    run: dict = field(default_factory=dict)
+    config: dict = field(default_factory=dict)
     source: str = ""
 
     @property
@@ -225,7 +225,7 @@ class Grid:
                         realization=i,
                         seed=seed,
                         output=f"runs/{m.name}/{i:03d}.h5",
-                        config=run_config(m, i, seed, run=self.run),
+                        config=run_config(m, i, seed, overrides=self.config),
                         params=dict(m.params),
                     )
                 )
@@ -239,7 +239,7 @@ class Grid:
             "seed": self.seed,
             "n_models": len(self.models),
             "n_realizations": self.n_realizations,
-            "run": self.run,
+            "config": self.config,
             "models": [
                 {
                     "name": m.name,
@@ -402,36 +402,39 @@ def realization_seed(params, realization, *, base_seed=0):
     return (hi << 32 | lo) & (2**63 - 1)
 
 
-def run_config(model, realization, seed, *, run=None):
+def run_config(model, realization, seed, *, overrides=None, dt_output=0.25):
     """The run-config dictionary of one realization (for RunConfig.from_dict).
 
     Gradual formation of M_star between 0 and t_ge in the parameterised
-    two-phase background (SPEC 1.4, 2.2) with the model's parameters; ``run``
-    (the grid's [run] table) is merged on top, table by table.
+    two-phase background (SPEC 1.4, 2.2) with the model's parameters, outputs
+    every ``dt_output`` Myr to t_end; ``overrides`` (the grid file's [config] table, with
+    sub-tables gas / stars / run / model) is merged on top, table by table.
     """
     p = model.params
     cfg = {
         "name": f"{model.name}/{realization:03d}",
-        "seed": int(seed),
-        "t_end": p["t_end"],
-        "background": {
-            "kind": "parameterized",
+        "gas": {
+            "model": "parameterized",
             "M0": p["M0"],
             "R_pl0": p["R_pl0"],
             "t_ge": p["t_ge"],
-            "F_ret_max": p["F_ret_max"],
             "t_exp": p["t_exp"],
+            "F_ret_max": p["F_ret_max"],
+            "t_ff": p["t_ff"],
         },
         "stars": {
-            "formation": "gradual",
-            "M_star": p["M_star"],
+            "start": "gradual",
+            "mass_total": p["M_star"],
             "eta_r": p["eta_r"],
             "eta_sigma": p["eta_sigma"],
             "kappa_sigma": p["kappa_sigma"],
         },
-        "model": {k: p[k] for k in (*SEED_PARAMETERS, "R_pl_star") if k in p},
+        "run": {"t_end": p["t_end"], "dt_output": dt_output, "seed": int(seed)},
+        "model": {
+            k: float(v) for k, v in p.items() if isinstance(v, int | float) and math.isfinite(v)
+        },
     }
-    return _merge(cfg, run or {})
+    return _merge(cfg, overrides or {})
 
 
 def _merge(base, extra):
@@ -446,7 +449,16 @@ def _merge(base, extra):
 
 def grid_from_dict(d, *, source="", base_dir=None):
     """A :class:`Grid` from the parsed grid-file dictionary (see the module docstring)."""
-    known = {"name", "realizations", "seed", "defaults", "product", "models", "benchmarks", "run"}
+    known = {
+        "name",
+        "realizations",
+        "seed",
+        "defaults",
+        "product",
+        "models",
+        "benchmarks",
+        "config",
+    }
     unknown = set(d) - known
     if unknown:
         raise ValueError(
@@ -493,7 +505,7 @@ def grid_from_dict(d, *, source="", base_dir=None):
         name=str(d.get("name", "grid")),
         models=tuple(models),
         seed=int(d.get("seed", 0)),
-        run=dict(d.get("run", {})),
+        config=dict(d.get("config", {})),
         source=source,
     )
 

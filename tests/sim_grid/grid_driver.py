@@ -22,7 +22,7 @@ def synthetic_grid(log, seconds, *, realizations=3, fail_attempts=0):
                 "t_end": 3.0,
             },
             "product": {"SFE": [0.1, 0.2], "t_exp_over_tff": [0.1, 1.0]},
-            "run": {
+            "config": {
                 "synthetic": {"seconds": seconds, "log": str(log), "fail_attempts": fail_attempts}
             },
         }

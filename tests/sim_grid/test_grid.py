@@ -95,7 +95,7 @@ def test_grid_file_models_product_and_run_table(tmp_path):
         "kappa_sigma = 1.8\nt_end = 4.0\nF_ret_max = 2.5\n"
         "[product]\nSFE = [0.1, 0.3]\nt_exp_over_tff = [0.5]\nt_ff = [1.0, 2.0]\n"
         '[[models]]\nname = "extra"\nSFE = 0.2\nt_exp = 0.3\nt_ff = 1.5\nrealizations = 3\n'
-        '[run]\nintegrator = "ph4"\n[run.stars]\nequal_mass = true\n'
+        '[config.run]\nintegrator = "ph4"\n[config.stars]\nimf = "equal"\n'
     )
     g = grid.load_grid(f)
     assert [m.realizations for m in g.models] == [2, 2, 2, 2, 3]
@@ -103,10 +103,10 @@ def test_grid_file_models_product_and_run_table(tmp_path):
     assert g.models[-1].params["t_exp"] == 0.3
     t = g.tasks()[-1]
     assert t.output == "runs/extra/002.h5"
-    assert t.config["integrator"] == "ph4"
-    assert t.config["stars"]["equal_mass"] is True
-    assert t.config["stars"]["M_star"] == 200.0  # merged, not replaced
-    assert t.config["seed"] == t.seed
+    assert t.config["run"]["integrator"] == "ph4"
+    assert t.config["stars"]["imf"] == "equal"
+    assert t.config["stars"]["mass_total"] == 200.0  # merged, not replaced
+    assert t.config["run"]["seed"] == t.seed
 
 
 def test_grid_file_errors_name_the_problem(tmp_path):
@@ -181,3 +181,12 @@ def test_demo_preset_is_small():
     assert g.n_realizations <= 8
     assert all(m.params["M_star"] <= 200 for m in g.models)
     assert all(m.params["t_end"] >= m.params["t_ge"] + 2 * m.params["t_ff"] for m in g.models)
+
+
+def test_every_preset_task_is_a_valid_run_config():
+    config = pytest.importorskip("dcaf_sim.config")
+    for name in grid.PRESETS:
+        for t in grid.preset(name).tasks():
+            c = config.RunConfig.from_dict(t.config)
+            assert c.seed == t.seed
+            assert c.to_dict()["gas"]["M0"] == t.params["M0"]
