@@ -257,3 +257,20 @@ def test_bad_parameters_raise_naming_them(factory, match):
 def test_positions_must_be_three_vectors():
     with pytest.raises(ValueError, match="positions"):
         StaticPlummer(1.0, 1.0).potential(np.ones((4, 2)), 0.0)
+
+
+def test_tabulated_from_a_gas_table_file(tmp_path):
+    """background_from_dict reads gas_table.ecsv through dcaf_extract.tables."""
+    tables = pytest.importorskip("dcaf_extract.tables")
+    from astropy import units as u
+    from astropy.table import Table
+
+    t = np.array([0.0, 0.5, 1.0, 2.0])
+    table = Table({"t": t * u.Myr, "M_pl": (1000.0 + 10 * t) * u.Msun, "R_pl": (1.0 + t) * u.pc})
+    table.write(tmp_path / "gas_table.ecsv", format="ascii.ecsv")
+    assert set(tables.read_gas_table(tmp_path / "gas_table.ecsv")) >= {"t", "M_pl", "R_pl"}
+    bg = background_from_dict({"model": "tabulated", "table": str(tmp_path / "gas_table.ecsv")})
+    assert isinstance(bg, TabulatedPlummer)
+    assert bg.scale_radius(1.5) == pytest.approx(2.5)
+    assert bg.mass(0.25) == pytest.approx(1002.5)
+    assert background_from_dict(bg.to_dict()) == bg
