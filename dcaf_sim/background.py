@@ -358,14 +358,18 @@ class ParameterizedPlummer(PlummerBackground):
     def from_benchmark(cls, benchmark):
         """From a ``benchmark.ecsv`` row (dict: F_ret_max, t_ge, t_exp, M0, R_pl0).
 
-        Times there count from t0. Other keys (tau_col, SFE, ...) are ignored;
-        tau_col follows from the others (SPEC 1.4).
+        Times there count from t0. ``f_cal`` is used when present (default 0.1);
+        other keys (tau_col, SFE, ...) are ignored: tau_col follows from the
+        others (SPEC 1.4).
         """
         keys = ("M0", "R_pl0", "t_ge", "F_ret_max", "t_exp")
         missing = [k for k in keys if k not in benchmark]
         if missing:
             raise ValueError(f"benchmark table lacks column(s) {', '.join(missing)}")
-        return cls.from_parameters(**{k: float(benchmark[k]) for k in keys})
+        values = {k: float(benchmark[k]) for k in keys}
+        if "f_cal" in benchmark:
+            values["f_cal"] = float(benchmark["f_cal"])
+        return cls.from_parameters(**values)
 
     def mass(self, t):
         return _scalar_or_array(self.gas_model.mass(np.asarray(t, dtype=float) + self._t0))

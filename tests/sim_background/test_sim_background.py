@@ -188,6 +188,12 @@ def test_from_benchmark_matches_gas_model():
     np.testing.assert_allclose(bg.mass(t), ref.mass(t), rtol=1e-15)
     with pytest.raises(ValueError, match="t_exp"):
         from_benchmark({k: v for k, v in BENCH.items() if k != "t_exp"})
+    # the extraction's calibration shell is used when the row has one
+    other = from_benchmark({**BENCH, "f_cal": 0.25})
+    assert other.scale_radius(BENCH["t_ge"]) == pytest.approx(
+        TwoPhaseGasModel(**BENCH, f_cal=0.25).R_pl_ge, rel=1e-14
+    )
+    assert other.scale_radius(BENCH["t_ge"]) != pytest.approx(bg.scale_radius(BENCH["t_ge"]))
 
 
 def test_tabulated_reproduces_parameterized_sampled_finely(rng):
