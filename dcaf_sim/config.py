@@ -1,0 +1,513 @@
+"""The run configuration (TOML), validated completely before anything runs.
+
+A run config has three tables, ``[gas]``, ``[stars]`` and ``[run]``, plus two
+optional entries: ``name`` (a label) and ``[model]`` (free-form numbers stored
+with the run as its model description, e.g. t_ff and SFE from a grid).
+Unknown keys, wrong types, bad signs and missing files are each one
+``ValueError`` that names the file, the table and the key. Relative paths are
+relative to the config file. Times are Myr on the run clock (t = 0 is t0, the
+first star's birth), masses Msun, lengths pc.
+
+``[gas]`` (the background, SPEC 2.1)
+    model       "parameterized" | "tabulated" | "static" | "decaying" (required)
+    M0          gas Plummer mass at t0, Msun (> 0; parameterized, static, decaying)
+    R_pl0       gas Plummer scale radius at t0, pc (> 0; same models)
+    t_ge        start of gas expulsion, Myr (>= 0; parameterized, decaying;
+                optional for the others, where it only ends gradual formation)
+    t_exp       e-folding time of R_pl after t_ge, Myr (> 0; parameterized)
+    F_ret_max   peak retention at the calibration shell (>= 1; parameterized)
+    f_cal       calibration shell mass fraction (0 < f_cal < 1; parameterized,
+                default 0.1)
+    Mdot        gas mass rate during collapse, Msun/Myr (parameterized, default 0)
+    tau_M       e-folding time of the mass after t_ge, Myr (>= 0; decaying;
+                0 = instantaneous removal)
+    table       gas_table.ecsv (columns t [Myr since t0], M_pl [Msun],
+                R_pl [pc]) or its directory (tabulated)
+    t_ff        free-fall time, Myr (> 0, optional; stored as model metadata)
+
+``[stars]`` (star formation, SPEC 2.2)
+    start       "gradual" (default) | "virial"
+    mass_total  stellar mass, Msun (> 0)
+    n_stars     number of stars (integer >= 1, optional)
+    imf         "kroupa" (default; 0.08-150 Msun) | "equal". kroupa: give
+                mass_total or n_stars; equal: n_stars (mass_total optional,
+                default 1 Msun per star)
+    eta_r       R_pl,* / R_pl,gas(t0) (> 0, default 0.5; gradual)
+    eta_sigma   sigma0 / sqrt(G M_gas(t0) / R_pl,gas(t0)) (>= 0, default 0.3; gradual)
+    kappa_sigma exponent of sigma_1D(r) ~ r^((2 - kappa_sigma)/2) (default 1.8; gradual)
+    births      births.ecsv (or its directory): birth times from the table (gradual)
+    births_masses       "table" (default) | "kroupa" | "equal": masses with ``births``
+    births_phase_space  "sampled" (default: SPEC 2.2 model) | "table" (recorded
+                        positions and velocities), with ``births``
+    t_form_start, t_form_end   constant-rate window, Myr (gradual without births;
+                default 0 and [gas] t_ge)
+
+``[run]``
+    integrator  "ph4" (default) | "petar"
+    t_end       end of the run, Myr (> 0, a multiple of dt_output; required)
+    dt_output   output cadence, Myr (a power of two, default 0.25)
+    seed        integer >= 0 (required); with the config it fixes the realization
+    dt_bridge   "auto" (default: :mod:`dcaf_sim.timesteps`) or a power of two, Myr,
+                <= dt_output
+    eta_bridge  accuracy parameter of the "auto" rule (> 0, default 0.1)
+    dt_bridge_min, dt_bridge_max   bounds of the rule, powers of two in Myr
+                (defaults 2^-12 and dt_output)
+    softening   Plummer softening, pc (>= 0; default 0.005 for ph4, 0 for petar)
+    checkpoint_every  outputs between checkpoints (integer >= 1, default 8)
+    initial_timestep_fac  ph4's timestep fraction after a recommit (> 0, default 0.25)
+    r_bin, r_out  PeTar changeover radii, pc (defaults 0.001, 0.01)
+    dt_soft     PeTar tree step, Myr: "auto" (default: the smallest Bridge step / 16)
+                or a power of two dividing every Bridge step
+    channel     AMUSE worker channel "sockets" | "mpi" (default: $DCAF_AMUSE_CHANNEL
+                or sockets)
+
+See docs/config.md for an example.
+"""
+
+import copy
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from . import timesteps
+
+__all__ = [
+    "GasConfig",
+    "StarsConfig",
+    "RunSettings",
+    "RunConfig",
+    "load_config",
+    "GAS_MODELS",
+]
+
+GAS_MODELS = ("parameterized", "tabulated", "static", "decaying")
+
+_GAS_REQUIRED = {
+    "parameterized": ("M0", "R_pl0", "t_ge", "t_exp", "F_ret_max"),
+    "static": ("M0", "R_pl0"),
+    "decaying": ("M0", "R_pl0", "t_ge", "tau_M"),
+    "tabulated": ("table",),
+}
+_GAS_ALLOWED = {
+    "parameterized": {"f_cal", "Mdot", "t_ff"},
+    "static": {"t_ge", "t_ff"},
+    "decaying": {"t_ff"},
+    "tabulated": {"t_ge", "t_ff"},
+}
+
+
+@dataclass(frozen=True)
+class GasConfig:
+    """The ``[gas]`` table (module docstring for units)."""
+
+    model: str
+    M0: float | None = None
+    R_pl0: float | None = None
+    t_ge: float | None = None
+    t_exp: float | None = None
+    F_ret_max: float | None = None
+    f_cal: float | None = None
+    Mdot: float | None = None
+    tau_M: float | None = None
+    table: str | None = None
+    t_ff: float | None = None
+
+    def background_dict(self):
+        """The dict for :func:`dcaf_sim.background.background_from_dict`."""
+        keys = (*_GAS_REQUIRED[self.model], *(_GAS_ALLOWED[self.model] - {"t_ff"}))
+        if self.model in ("static", "tabulated"):
+            keys = _GAS_REQUIRED[self.model]
+        d = {"model": self.model}
+        for k in keys:
+            if getattr(self, k) is not None:
+                d[k] = getattr(self, k)
+        return d
+
+
+@dataclass(frozen=True)
+class StarsConfig:
+    """The ``[stars]`` table (module docstring for units)."""
+
+    start: str = "gradual"
+    mass_total: float | None = None
+    n_stars: int | None = None
+    imf: str = "kroupa"
+    eta_r: float = 0.5
+    eta_sigma: float = 0.3
+    kappa_sigma: float = 1.8
+    births: str | None = None
+    births_masses: str = "table"
+    births_phase_space: str = "sampled"
+    t_form_start: float = 0.0
+    t_form_end: float | None = None
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """The ``[run]`` table (module docstring for units)."""
+
+    t_end: float
+    seed: int
+    integrator: str = "ph4"
+    dt_output: float = 0.25
+    dt_bridge: str | float = "auto"
+    eta_bridge: float = timesteps.DEFAULT_ETA
+    dt_bridge_min: float = timesteps.DEFAULT_DT_MIN
+    dt_bridge_max: float | None = None
+    softening: float | None = None
+    checkpoint_every: int = 8
+    initial_timestep_fac: float = 0.25
+    r_bin: float = 0.001
+    r_out: float = 0.01
+    dt_soft: str | float = "auto"
+    channel: str | None = None
+
+    @property
+    def n_outputs(self):
+        """Number of output intervals (outputs after t = 0)."""
+        return round(self.t_end / self.dt_output)
+
+    @property
+    def softening_pc(self):
+        """Softening in pc with the integrator's default."""
+        if self.softening is not None:
+            return self.softening
+        return 0.005 if self.integrator == "ph4" else 0.0
+
+    @property
+    def bridge_max(self):
+        """Upper bound of the Bridge step, Myr."""
+        return self.dt_bridge_max if self.dt_bridge_max is not None else self.dt_output
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """A validated run configuration: ``gas``, ``stars``, ``run``, ``name``, ``model``."""
+
+    gas: GasConfig
+    stars: StarsConfig
+    run: RunSettings
+    name: str = ""
+    model: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, d, *, base_dir=None, source=None):
+        """Validate a parsed config dict (relative paths resolved against ``base_dir``)."""
+        return _parse(d, base_dir=Path(base_dir) if base_dir else Path.cwd(), source=source)
+
+    def to_dict(self):
+        """Plain dict (JSON/TOML-able; None values left out); from_dict round-trips."""
+        out = {}
+        for table in ("gas", "stars", "run"):
+            out[table] = {k: v for k, v in asdict(getattr(self, table)).items() if v is not None}
+        if self.name:
+            out["name"] = self.name
+        if self.model:
+            out["model"] = copy.deepcopy(self.model)
+        return out
+
+    @property
+    def seed(self):
+        """The realization's seed."""
+        return self.run.seed
+
+
+def load_config(path):
+    """Read and validate a TOML run config; ValueError naming the file on any problem."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            d = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ValueError(f"config file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"config file {path} is not valid TOML: {exc}") from None
+    return RunConfig.from_dict(d, base_dir=path.resolve().parent, source=str(path))
+
+
+# -- validation -------------------------------------------------------------------------
+
+
+class _Table:
+    """Typed access to one table of the config, with errors that name the key."""
+
+    def __init__(self, d, name, where):
+        if not isinstance(d, dict):
+            raise ValueError(f"{where}: [{name}] must be a table, got {type(d).__name__}")
+        self.d = d
+        self.name = name
+        self.where = where
+        self.used = set()
+
+    def err(self, key, problem):
+        return ValueError(f"{self.where}: [{self.name}] {key} {problem}")
+
+    def has(self, key):
+        return key in self.d
+
+    def number(self, key, *, default=None, unit="", minimum=None, strict=False, maximum=None):
+        self.used.add(key)
+        if key not in self.d:
+            return default
+        v = self.d[key]
+        u = f" ({unit})" if unit else ""
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise self.err(key, f"must be a number{u}, got {v!r}")
+        v = float(v)
+        if not math.isfinite(v):
+            raise self.err(key, f"must be finite{u}, got {v!r}")
+        if minimum is not None:
+            if strict and not v > minimum:
+                raise self.err(key, f"must be > {minimum:g}{u}, got {v!r}")
+            if not strict and not v >= minimum:
+                raise self.err(key, f"must be >= {minimum:g}{u}, got {v!r}")
+        if maximum is not None and not v < maximum:
+            raise self.err(key, f"must be < {maximum:g}{u}, got {v!r}")
+        return v
+
+    def integer(self, key, *, default=None, minimum=0):
+        self.used.add(key)
+        if key not in self.d:
+            return default
+        v = self.d[key]
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.err(key, f"must be an integer, got {v!r}")
+        if v < minimum:
+            raise self.err(key, f"must be >= {minimum}, got {v!r}")
+        return int(v)
+
+    def choice(self, key, choices, *, default=None):
+        self.used.add(key)
+        if key not in self.d:
+            return default
+        v = self.d[key]
+        if v not in choices:
+            raise self.err(key, f"must be one of {', '.join(map(repr, choices))}, got {v!r}")
+        return v
+
+    def power_of_two(self, key, *, default=None, allow_auto=False):
+        self.used.add(key)
+        if key not in self.d:
+            return default
+        v = self.d[key]
+        if allow_auto and v == "auto":
+            return "auto"
+        auto = ' or "auto"' if allow_auto else ""
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, int | float)
+            or not timesteps.is_power_of_two(v)
+        ):
+            raise self.err(
+                key, f"must be a power of two in Myr (e.g. 0.015625 = 1/64){auto}, got {v!r}"
+            )
+        return float(v)
+
+    def path(self, key, base_dir):
+        self.used.add(key)
+        if key not in self.d:
+            return None
+        v = self.d[key]
+        if not isinstance(v, str) or not v:
+            raise self.err(key, f"must be a path string, got {v!r}")
+        p = Path(v).expanduser()
+        if not p.is_absolute():
+            p = base_dir / p
+        if not p.exists():
+            raise self.err(key, f"file {p} does not exist")
+        return str(p.resolve())
+
+    def require(self, key, why):
+        if key not in self.d:
+            raise ValueError(f"{self.where}: [{self.name}] needs {key} ({why})")
+
+    def check_unknown(self, allowed):
+        unknown = set(self.d) - set(allowed)
+        if unknown:
+            raise ValueError(
+                f"{self.where}: [{self.name}] unknown key(s) {', '.join(sorted(unknown))}; "
+                f"known: {', '.join(sorted(allowed))}"
+            )
+
+
+def _parse(d, *, base_dir, source):
+    where = f"config {source}" if source else "config"
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: must be a mapping of tables, got {type(d).__name__}")
+    known = {"gas", "stars", "run", "name", "model"}
+    unknown = set(d) - known
+    if unknown:
+        raise ValueError(
+            f"{where}: unknown key(s) {', '.join(sorted(unknown))}; known: "
+            "[gas], [stars], [run], name, [model]"
+        )
+    for table in ("gas", "stars", "run"):
+        if table not in d:
+            raise ValueError(f"{where}: missing table [{table}]")
+    gas = _parse_gas(_Table(d["gas"], "gas", where), base_dir)
+    run = _parse_run(_Table(d["run"], "run", where))
+    stars = _parse_stars(_Table(d["stars"], "stars", where), base_dir, gas)
+    name = d.get("name", "")
+    if not isinstance(name, str):
+        raise ValueError(f"{where}: name must be a string, got {name!r}")
+    model = d.get("model", {})
+    if not isinstance(model, dict):
+        raise ValueError(f"{where}: [model] must be a table, got {type(model).__name__}")
+    for k, v in model.items():
+        if isinstance(v, bool) or not isinstance(v, int | float | str):
+            raise ValueError(f"{where}: [model] {k} must be a number or a string, got {v!r}")
+    return RunConfig(gas=gas, stars=stars, run=run, name=name, model=dict(model))
+
+
+def _parse_gas(t, base_dir):
+    model = t.choice("model", GAS_MODELS)
+    if model is None:
+        raise t.err("model", f"is required: one of {', '.join(map(repr, GAS_MODELS))}")
+    allowed = {"model", *_GAS_REQUIRED[model], *_GAS_ALLOWED[model]}
+    t.check_unknown(allowed)
+    for key in _GAS_REQUIRED[model]:
+        t.require(key, f"gas model {model!r}")
+    values = {
+        "M0": t.number("M0", unit="Msun", minimum=0, strict=True),
+        "R_pl0": t.number("R_pl0", unit="pc", minimum=0, strict=True),
+        "t_ge": t.number("t_ge", unit="Myr", minimum=0),
+        "t_exp": t.number("t_exp", unit="Myr", minimum=0, strict=True),
+        "F_ret_max": t.number("F_ret_max", minimum=1),
+        "f_cal": t.number("f_cal", minimum=0, strict=True, maximum=1),
+        "Mdot": t.number("Mdot", unit="Msun/Myr"),
+        "tau_M": t.number("tau_M", unit="Myr", minimum=0),
+        "t_ff": t.number("t_ff", unit="Myr", minimum=0, strict=True),
+        "table": t.path("table", base_dir),
+    }
+    if values["table"] is not None and Path(values["table"]).is_dir():
+        candidate = Path(values["table"]) / "gas_table.ecsv"
+        if not candidate.exists():
+            raise t.err("table", f"directory {values['table']} has no gas_table.ecsv")
+        values["table"] = str(candidate)
+    gas = GasConfig(model=model, **values)
+    # the gas model's own consistency (e.g. f_cal * F_ret_max < 1), named as a [gas] error
+    if model != "tabulated":
+        from .background import background_from_dict
+
+        try:
+            background_from_dict(gas.background_dict())
+        except ValueError as exc:
+            raise ValueError(f"{t.where}: [gas] {exc}") from None
+    return gas
+
+
+def _parse_stars(t, base_dir, gas):
+    allowed = {
+        "start", "mass_total", "n_stars", "imf", "eta_r", "eta_sigma", "kappa_sigma",
+        "births", "births_masses", "births_phase_space", "t_form_start", "t_form_end",
+    }  # fmt: skip
+    t.check_unknown(allowed)
+    start = t.choice("start", ("gradual", "virial"), default="gradual")
+    imf = t.choice("imf", ("kroupa", "equal"), default="kroupa")
+    mass_total = t.number("mass_total", unit="Msun", minimum=0, strict=True)
+    n_stars = t.integer("n_stars", minimum=1)
+    births = t.path("births", base_dir)
+    if births is not None and Path(births).is_dir():
+        candidate = Path(births) / "births.ecsv"
+        if not candidate.exists():
+            raise t.err("births", f"directory {births} has no births.ecsv")
+        births = str(candidate)
+    births_masses = t.choice("births_masses", ("table", "kroupa", "equal"), default="table")
+    births_phase = t.choice("births_phase_space", ("sampled", "table"), default="sampled")
+    values = {
+        "eta_r": t.number("eta_r", default=0.5, minimum=0, strict=True),
+        "eta_sigma": t.number("eta_sigma", default=0.3, minimum=0),
+        "kappa_sigma": t.number("kappa_sigma", default=1.8),
+        "t_form_start": t.number("t_form_start", default=0.0, unit="Myr", minimum=0),
+        "t_form_end": t.number("t_form_end", unit="Myr", minimum=0),
+    }
+    if births is not None:
+        if start != "gradual":
+            raise t.err("births", "is only used with start = 'gradual'")
+        for key in ("mass_total", "n_stars", "t_form_end"):
+            if t.has(key) and not (key == "mass_total" and imf == "equal"):
+                raise t.err(key, "cannot be combined with births (the table fixes the stars)")
+        if t.has("t_form_start"):
+            raise t.err("t_form_start", "cannot be combined with births")
+    else:
+        for key in ("births_masses", "births_phase_space"):
+            if t.has(key):
+                raise t.err(key, "is only used together with births")
+        if imf == "kroupa" and (mass_total is None) == (n_stars is None):
+            raise ValueError(
+                f"{t.where}: [stars] imf 'kroupa' needs exactly one of mass_total (Msun) "
+                "and n_stars"
+            )
+        if imf == "equal" and n_stars is None:
+            raise ValueError(f"{t.where}: [stars] imf 'equal' needs n_stars")
+        if start == "gradual":
+            end = values["t_form_end"] if values["t_form_end"] is not None else gas.t_ge
+            if end is None:
+                raise ValueError(
+                    f"{t.where}: [stars] gradual formation needs t_form_end (Myr) or [gas] t_ge"
+                )
+            if end < values["t_form_start"]:
+                raise t.err("t_form_end", f"({end}) must not precede t_form_start")
+        else:
+            for key in ("t_form_start", "t_form_end", "eta_r", "eta_sigma", "kappa_sigma"):
+                if t.has(key):
+                    raise t.err(key, "is only used with start = 'gradual'")
+    return StarsConfig(
+        start=start,
+        mass_total=mass_total,
+        n_stars=n_stars,
+        imf=imf,
+        births=births,
+        births_masses=births_masses,
+        births_phase_space=births_phase,
+        **values,
+    )
+
+
+def _parse_run(t):
+    allowed = {f.name for f in RunSettings.__dataclass_fields__.values()}
+    t.check_unknown(allowed)
+    t.require("t_end", "end of the run, Myr")
+    t.require("seed", "integer >= 0; fixes the realization")
+    integrator = t.choice("integrator", ("ph4", "petar"), default="ph4")
+    t_end = t.number("t_end", unit="Myr", minimum=0, strict=True)
+    dt_output = t.power_of_two("dt_output", default=0.25)
+    ratio = t_end / dt_output
+    if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+        raise t.err("t_end", f"({t_end} Myr) must be a multiple of dt_output ({dt_output} Myr)")
+    dt_bridge = t.power_of_two("dt_bridge", default="auto", allow_auto=True)
+    dt_min = t.power_of_two("dt_bridge_min", default=timesteps.DEFAULT_DT_MIN)
+    dt_max = t.power_of_two("dt_bridge_max")
+    if dt_bridge != "auto" and dt_bridge > dt_output:
+        raise t.err("dt_bridge", f"({dt_bridge} Myr) must not exceed dt_output ({dt_output})")
+    if dt_max is not None and dt_max > dt_output:
+        raise t.err("dt_bridge_max", f"({dt_max} Myr) must not exceed dt_output ({dt_output})")
+    if dt_min > (dt_max if dt_max is not None else dt_output):
+        raise t.err("dt_bridge_min", f"({dt_min} Myr) exceeds the largest allowed Bridge step")
+    dt_soft = t.power_of_two("dt_soft", default="auto", allow_auto=True)
+    if dt_soft != "auto" and dt_bridge != "auto" and dt_soft > dt_bridge:
+        raise t.err("dt_soft", f"({dt_soft} Myr) must not exceed dt_bridge ({dt_bridge})")
+    r_bin = t.number("r_bin", default=0.001, unit="pc", minimum=0, strict=True)
+    r_out = t.number("r_out", default=0.01, unit="pc", minimum=0, strict=True)
+    if not r_bin < r_out:
+        raise t.err("r_bin", f"({r_bin} pc) must be smaller than r_out ({r_out} pc)")
+    return RunSettings(
+        t_end=t_end,
+        seed=t.integer("seed", minimum=0),
+        integrator=integrator,
+        dt_output=dt_output,
+        dt_bridge=dt_bridge,
+        eta_bridge=t.number("eta_bridge", default=timesteps.DEFAULT_ETA, minimum=0, strict=True),
+        dt_bridge_min=dt_min,
+        dt_bridge_max=dt_max,
+        softening=t.number("softening", unit="pc", minimum=0),
+        checkpoint_every=t.integer("checkpoint_every", default=8, minimum=1),
+        initial_timestep_fac=t.number(
+            "initial_timestep_fac", default=0.25, minimum=0, strict=True
+        ),
+        r_bin=r_bin,
+        r_out=r_out,
+        dt_soft=dt_soft,
+        channel=t.choice("channel", ("sockets", "mpi")),
+    )

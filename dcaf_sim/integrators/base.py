@@ -1,0 +1,260 @@
+"""The small interface every N-body integrator of a D-CAF run implements.
+
+An :class:`Integrator` wraps one AMUSE community code. Everything that crosses
+this interface is a plain numpy array in D-CAF units (positions pc,
+velocities km/s, masses Msun, times Myr on the run clock, energies
+Msun (km/s)^2); AMUSE units appear only inside the concrete modules
+(:mod:`dcaf_sim.integrators.ph4`, :mod:`dcaf_sim.integrators.petar`).
+
+Life cycle (also a context manager, which stops the worker on exit)::
+
+    with make_integrator("ph4", mass_scale=1000.0, softening=0.005,
+                         time_origin=0.0) as code:
+        code.add_stars(ids, mass, position, velocity)
+        code.evolve(1.0)
+        state = code.get_state()
+
+The run clock and the code clock differ by ``time_origin``: a code started
+at run time ``t0`` (a restart from a checkpoint) counts its internal time from
+zero, so that its block timesteps (powers of two in Myr, see
+:mod:`dcaf_sim.timesteps`) are commensurate with its own time.
+:attr:`Integrator.code` is the AMUSE code itself, for AMUSE's Bridge.
+
+Adding another AMUSE code is one new module with a subclass that implements
+:meth:`Integrator._start` (create the AMUSE code and set its parameters) and
+:meth:`Integrator.parameters`, registered in :data:`INTEGRATORS`.
+"""
+
+import abc
+import logging
+
+import numpy as np
+
+__all__ = ["Integrator", "INTEGRATORS", "ExactTimeView", "make_integrator"]
+
+logger = logging.getLogger(__name__)
+
+#: integrator name -> "module:class", imported on demand
+INTEGRATORS = {
+    "ph4": "dcaf_sim.integrators.ph4:Ph4Integrator",
+    "petar": "dcaf_sim.integrators.petar:PetarIntegrator",
+}
+
+
+def make_integrator(name, **options):
+    """Create the integrator ``name`` ("ph4" | "petar") with keyword ``options``.
+
+    The worker is started at once; stop it with :meth:`Integrator.stop` or use
+    the result as a context manager.
+    """
+    import importlib
+
+    if name not in INTEGRATORS:
+        raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)}, got {name!r}")
+    module_name, cls_name = INTEGRATORS[name].split(":")
+    cls = getattr(importlib.import_module(module_name), cls_name)
+    return cls(**options)
+
+
+class Integrator(abc.ABC):
+    """An AMUSE N-body code behind a numpy interface.
+
+    Parameters
+    ----------
+    mass_scale : float
+        Mass unit of the code's N-body converter, Msun (e.g. the total mass of
+        stars and gas). The time unit is exactly 1 Myr (FACTS: every
+        power-of-two step in Myr is then exact in the code's units).
+    softening : float
+        Plummer softening length, pc (>= 0).
+    time_origin : float
+        Run time (Myr) at which the code's internal clock reads zero.
+    channel_type : str, optional
+        AMUSE worker channel; default :func:`dcaf_sim.amuse_env.worker_channel`.
+    """
+
+    #: short name used in configs and provenance
+    name = ""
+
+    def __init__(self, *, mass_scale, softening, time_origin=0.0, channel_type=None):
+        if not np.isfinite(mass_scale) or mass_scale <= 0:
+            raise ValueError(f"mass_scale must be positive (Msun), got {mass_scale!r}")
+        if not np.isfinite(softening) or softening < 0:
+            raise ValueError(f"softening must be >= 0 (pc), got {softening!r}")
+        from dcaf_sim.amuse_env import configure_amuse_environment, worker_channel
+
+        configure_amuse_environment()
+        self.mass_scale = float(mass_scale)
+        self.softening = float(softening)
+        self.time_origin = float(time_origin)
+        self.channel_type = channel_type or worker_channel()
+        self._ids = np.empty(0, dtype=np.int64)
+        self.code = None
+        self._start()
+
+    # -- to be provided by subclasses -------------------------------------------------
+    @abc.abstractmethod
+    def _start(self):
+        """Create ``self.code`` (the AMUSE code, converter with a 1-Myr time unit)."""
+
+    @abc.abstractmethod
+    def parameters(self):
+        """The settings that define the integration, a JSON-able dict (provenance)."""
+
+    # -- shared implementation --------------------------------------------------------
+    @property
+    def converter(self):
+        """The AMUSE N-body converter (mass ``mass_scale`` Msun, time 1 Myr)."""
+        from amuse.units import nbody_system, units
+
+        return nbody_system.nbody_to_si(self.mass_scale | units.MSun, 1.0 | units.Myr)
+
+    @property
+    def n_stars(self):
+        """Number of stars in the code."""
+        return int(self._ids.size)
+
+    @property
+    def ids(self):
+        """Star ids in the code's order (a copy)."""
+        return self._ids.copy()
+
+    @property
+    def model_time(self):
+        """Current time on the run clock, Myr."""
+        from amuse.units import units
+
+        return self.time_origin + float(self.code.model_time.value_in(units.Myr))
+
+    def add_stars(self, ids, mass, position, velocity):
+        """Add stars: ids (n,), mass (n,) Msun, position (n, 3) pc, velocity (n, 3) km/s.
+
+        They join at the code's current time, with these exact phase-space
+        coordinates; call between evolves.
+        """
+        from amuse.datamodel import Particles
+        from amuse.units import units
+
+        ids = np.asarray(ids, dtype=np.int64).reshape(-1)
+        mass = np.asarray(mass, dtype=float).reshape(-1)
+        position = np.asarray(position, dtype=float).reshape(-1, 3)
+        velocity = np.asarray(velocity, dtype=float).reshape(-1, 3)
+        n = ids.size
+        if not (mass.size == n and position.shape[0] == n and velocity.shape[0] == n):
+            raise ValueError(
+                f"add_stars: ids ({n}), mass ({mass.size}), position ({position.shape[0]}) and "
+                f"velocity ({velocity.shape[0]}) must have the same length"
+            )
+        if n == 0:
+            return
+        if np.any(mass <= 0):
+            raise ValueError("add_stars: masses must be positive")
+        p = Particles(n)
+        p.mass = mass | units.MSun
+        p.position = position | units.parsec
+        p.velocity = velocity | units.kms
+        self.code.particles.add_particles(p)
+        self._ids = np.concatenate([self._ids, ids])
+
+    def evolve(self, t):
+        """Integrate to run time ``t`` (Myr)."""
+        from amuse.units import nbody_system
+
+        self.code.evolve_model((float(t) - self.time_origin) | nbody_system.time)
+
+    def bridge_view(self):
+        """The AMUSE code as a Bridge system, with exact times (see :class:`ExactTimeView`)."""
+        return ExactTimeView(self.code)
+
+    def get_state(self):
+        """dict(id, mass (n,) Msun, position (n, 3) pc, velocity (n, 3) km/s), code order."""
+        from amuse.units import units
+
+        n = self.n_stars
+        if n == 0:
+            return {
+                "id": self.ids,
+                "mass": np.empty(0),
+                "position": np.empty((0, 3)),
+                "velocity": np.empty((0, 3)),
+            }
+        values = self.code.particles.get_values_in_store(
+            Ellipsis, ["mass", "x", "y", "z", "vx", "vy", "vz"]
+        )
+        mass = values[0].value_in(units.MSun)
+        pos = np.column_stack([v.value_in(units.parsec) for v in values[1:4]])
+        vel = np.column_stack([v.value_in(units.kms) for v in values[4:7]])
+        return {"id": self.ids, "mass": mass, "position": pos, "velocity": vel}
+
+    def get_positions(self):
+        """Positions (n, 3) pc in code order (one call to the worker)."""
+        from amuse.units import units
+
+        if self.n_stars == 0:
+            return np.empty((0, 3))
+        values = self.code.particles.get_values_in_store(Ellipsis, ["x", "y", "z"])
+        return np.column_stack([v.value_in(units.parsec) for v in values])
+
+    def set_state(self, *, position=None, velocity=None):
+        """Overwrite positions (n, 3) pc and/or velocities (n, 3) km/s, code order."""
+        from amuse.units import units
+
+        if position is not None:
+            self.code.particles.position = np.asarray(position, dtype=float) | units.parsec
+        if velocity is not None:
+            self.code.particles.velocity = np.asarray(velocity, dtype=float) | units.kms
+
+    def kinetic_energy(self):
+        """Kinetic energy of the stars, Msun (km/s)^2."""
+        return self._energy(self.code.kinetic_energy) if self.n_stars else 0.0
+
+    def potential_energy(self):
+        """Potential energy of the stars among themselves (softened), Msun (km/s)^2."""
+        return self._energy(self.code.potential_energy) if self.n_stars > 1 else 0.0
+
+    @staticmethod
+    def _energy(quantity):
+        from amuse.units import units
+
+        return float(quantity.value_in(units.MSun * units.kms**2))
+
+    def stop(self):
+        """Stop the worker (idempotent)."""
+        if self.code is not None:
+            try:
+                self.code.stop()
+            finally:
+                self.code = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+        return False
+
+    def __repr__(self):
+        return f"{type(self).__name__}(n_stars={self.n_stars}, parameters={self.parameters()})"
+
+
+class ExactTimeView:
+    """An AMUSE code whose ``evolve_model`` passes the time in N-body units, exactly.
+
+    AMUSE converts a time in Myr to the code's units through seconds, which
+    is off by one ulp (0.375 Myr arrives as 0.37499999999999994): the end of
+    every Bridge drift would then miss the block-timestep grid. With the 1-Myr
+    converter the value in Myr IS the N-body time, so this view sends
+    ``t.value_in(Myr) | nbody_system.time``. Everything else is delegated.
+    """
+
+    def __init__(self, code):
+        self._code = code
+
+    def __getattr__(self, name):
+        return getattr(self._code, name)
+
+    def evolve_model(self, tend, timestep=None):
+        """Evolve the wrapped code to ``tend`` (an AMUSE time), exactly in Myr."""
+        from amuse.units import nbody_system, units
+
+        self._code.evolve_model(tend.value_in(units.Myr) | nbody_system.time)

@@ -1,0 +1,94 @@
+"""ph4 (AMUSE's fourth-order Hermite with block timesteps) behind :class:`Integrator`.
+
+Settings (FACTS.md, "Bridge costs"):
+
+- converter ``nbody_to_si(mass_scale Msun, 1 Myr)``: the time unit is exactly
+  1 Myr, so every power-of-two Bridge step in Myr is exact in ph4's units and
+  its block timesteps stay commensurate with the current time after a kick;
+- ``initial_timestep_fac = 0.25`` (default 1/16): each Bridge kick changes the
+  velocities and makes ph4 recommit its particles, which resets every
+  timestep to this fraction of its natural value; 0.25 roughly halves the cost
+  of a kick and kept the energy error at 1e-7 (1.0 gave 2e-3);
+- ``epsilon_squared = softening**2`` (default softening 0.005 pc);
+- ``force_sync = 1``: evolve_model ends with every particle at the requested
+  time, so Bridge kicks and outputs see synchronised positions;
+- ``timestep_parameter`` (ph4's eta, default 0.14) unchanged unless given.
+"""
+
+from .base import Integrator
+
+__all__ = ["Ph4Integrator", "DEFAULT_INITIAL_TIMESTEP_FAC"]
+
+#: FACTS.md: 0.25 instead of ph4's 1/16 (cheaper recommits, energy error ~1e-7)
+DEFAULT_INITIAL_TIMESTEP_FAC = 0.25
+
+
+class Ph4Integrator(Integrator):
+    """ph4 through AMUSE.
+
+    Parameters
+    ----------
+    mass_scale, softening, time_origin, channel_type
+        See :class:`~dcaf_sim.integrators.base.Integrator`.
+    initial_timestep_fac : float
+        ph4's timestep fraction after a (re)commit (default 0.25).
+    timestep_parameter : float, optional
+        ph4's accuracy parameter eta (default: ph4's own, 0.14).
+    """
+
+    name = "ph4"
+
+    def __init__(
+        self,
+        *,
+        mass_scale,
+        softening=0.005,
+        time_origin=0.0,
+        channel_type=None,
+        initial_timestep_fac=DEFAULT_INITIAL_TIMESTEP_FAC,
+        timestep_parameter=None,
+    ):
+        if not initial_timestep_fac > 0:
+            raise ValueError(
+                f"initial_timestep_fac must be positive, got {initial_timestep_fac!r}"
+            )
+        if timestep_parameter is not None and not timestep_parameter > 0:
+            raise ValueError(f"timestep_parameter must be positive, got {timestep_parameter!r}")
+        self.initial_timestep_fac = float(initial_timestep_fac)
+        self.timestep_parameter = timestep_parameter
+        super().__init__(
+            mass_scale=mass_scale,
+            softening=softening,
+            time_origin=time_origin,
+            channel_type=channel_type,
+        )
+
+    def _start(self):
+        from amuse.community.ph4.interface import ph4
+        from amuse.units import units
+
+        code = ph4(self.converter, channel_type=self.channel_type)
+        try:
+            code.parameters.initial_timestep_fac = self.initial_timestep_fac
+            code.parameters.epsilon_squared = (self.softening | units.parsec) ** 2
+            code.parameters.force_sync = 1
+            if self.timestep_parameter is not None:
+                code.parameters.timestep_parameter = float(self.timestep_parameter)
+            self._eta = float(code.parameters.timestep_parameter)
+        except BaseException:
+            code.stop()
+            raise
+        self.code = code
+
+    def parameters(self):
+        """Converter units, softening and ph4 settings (JSON-able)."""
+        return {
+            "code": "ph4",
+            "converter_mass_msun": self.mass_scale,
+            "converter_time_myr": 1.0,
+            "softening_pc": self.softening,
+            "initial_timestep_fac": self.initial_timestep_fac,
+            "timestep_parameter": self._eta,
+            "force_sync": 1,
+            "channel_type": self.channel_type,
+        }

@@ -1,0 +1,713 @@
+"""The coupled run: stars forming in a gas background, Bridge-coupled to an N-body code.
+
+:func:`run_model` runs one realization of a :class:`~dcaf_sim.config.RunConfig`
+and writes its RUN.h5 (:mod:`dcaf_sim.runfile`). One step of the loop:
+
+1. AMUSE's ``Bridge`` (kick-drift-kick, ``use_threading=False``) holds three
+   systems, in this order: the N-body code with the background as its
+   partner (the background kicks the stars); the background itself
+   (:class:`dcaf_sim.bridge.BackgroundPartner`, so that its ``evolve_model``
+   learns the time at the end of every drift, FACTS.md); and a
+   :class:`_StepHook`, also called at the end of every drift, which books the
+   work done by the background and adds the stars born during the step.
+2. Star entry: a star born at t_birth enters the N-body code at the first
+   Bridge step boundary at or after t_birth (added with
+   ``code.particles.add_particles`` after the drift, before the next kick),
+   with exactly its sampled birth position and velocity: it does NOT drift
+   between t_birth and its entry (a delay shorter than one Bridge step).
+   Because the kick that follows a drift is a merged full kick, the hook
+   stores v_birth - (dt/2) a_gas(x, t) so that the star starts with a proper
+   leapfrog half kick and reads v_birth at every synchronised output.
+3. Steps and outputs: outputs at a fixed cadence dt_output (a power of two);
+   the Bridge step of each output interval is fixed or chosen by
+   :func:`dcaf_sim.timesteps.bridge_step` from the background alone (a power
+   of two <= dt_output, so outputs fall on step boundaries).
+
+Energy budget (Msun (km/s)^2, /energy in RUN.h5), at every output:
+kinetic T and stellar potential W (softened, from the code), gas potential
+energy Phi_gas = sum_i m_i phi_gas(x_i, t), the work done by the changing
+background W_bg = integral of sum_i m_i dphi/dt (x_i, t) dt, booked per Bridge
+step [t1, t2] as the trapezoid 1/2 sum_i m_i [dphi_i(x_i(t1)) + dphi_i(x_i(t2))]
+with dphi = phi(x, t2) - phi(x, t1) at fixed x (exact across an
+instantaneous removal), and the energy of the stars added, E_add = their
+kinetic + gas potential + potential in the stars already present (+ their
+mutual potential) at entry. Then E = T + W + Phi_gas should equal
+E_add + W_bg; ``total_error`` = (E - E_add - W_bg) / (|T| + |W| + |Phi_gas|).
+
+Checkpoints and restarts: every ``checkpoint_every`` outputs (and at the end)
+the outputs since the last write and a checkpoint (the time, the snapshot that
+holds the state, W_bg, E_add, the number of stars entered) are written to the
+RUN.h5 atomically. The run is made of *segments* between checkpoints, and each
+segment starts a fresh N-body worker from the stored state (positions and
+velocities in float64, exactly as written), with its internal clock at zero.
+A run resumed from its last checkpoint therefore repeats exactly what the
+uninterrupted run did after that checkpoint: the result is identical, not
+just close (the BirthPlan is regenerated from the seed, the Bridge steps
+depend on the background only). Ctrl-C writes the outputs finished so far
+with a checkpoint at the last one; resuming from such a mid-segment point
+gives a result that agrees with the uninterrupted run only to the chaos of
+the N-body problem.
+
+Provenance (root attributes): the full config, seed, dcaf and AMUSE versions,
+integrator parameters, the background (``to_dict``) and the model parameters.
+"""
+
+import contextlib
+import json
+import logging
+import math
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from . import formation, runfile, timesteps
+from .background import TabulatedPlummer, background_from_dict
+from .config import RunConfig, load_config
+
+__all__ = [
+    "Schedule",
+    "make_background",
+    "make_birth_plan",
+    "make_schedule",
+    "run_model",
+    "RunInterrupted",
+]
+
+logger = logging.getLogger(__name__)
+
+
+class RunInterrupted(Exception):
+    """Raised inside the loop by the ``stop_after_outputs`` testing hook."""
+
+
+# -- building blocks from the config --------------------------------------------------
+
+
+def _read_table(path, columns, what):
+    """Read an extraction ECSV as dict of float arrays in D-CAF units."""
+    try:  # the extraction helper's readers, when present
+        from dcaf_extract import tables
+    except ImportError:  # pragma: no cover - TODO: drop once dcaf_extract.tables exists
+        tables = None
+    reader = getattr(tables, {"gas": "read_gas_table", "births": "read_births"}[what], None)
+    if reader is not None:
+        return reader(path)
+    # TODO: switch to dcaf_extract.tables.read_gas_table / read_births when they land
+    from astropy import units as u
+    from astropy.table import Table
+
+    try:
+        table = Table.read(path, format="ascii.ecsv")
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"cannot read {what} table {path}: {exc}") from None
+    out = {}
+    for name, unit in columns.items():
+        if name not in table.colnames:
+            if name == "id" and what == "births":
+                continue
+            raise ValueError(f"{what} table {path} lacks column {name}")
+        col = table[name]
+        if unit is not None and getattr(col, "unit", None) is not None:
+            out[name] = np.asarray(col.quantity.to_value(u.Unit(unit)), dtype=float)
+        else:
+            out[name] = np.asarray(col, dtype=np.int64 if name == "id" else float)
+    return out
+
+
+_GAS_COLUMNS = {"t": "Myr", "M_pl": "solMass", "R_pl": "pc"}
+_BIRTH_COLUMNS = {
+    "id": None,
+    "t_birth": "Myr",
+    "mass": "solMass",
+    **{c: "pc" for c in ("x", "y", "z")},
+    **{c: "km/s" for c in ("vx", "vy", "vz")},
+}
+
+
+def make_background(gas):
+    """The background of a ``[gas]`` config (:class:`dcaf_sim.config.GasConfig`)."""
+    if gas.model == "tabulated":
+        return TabulatedPlummer.from_gas_table(_read_table(gas.table, _GAS_COLUMNS, "gas"))
+    return background_from_dict(gas.background_dict())
+
+
+def make_birth_plan(config, background):
+    """The BirthPlan of a config, seeded by ``config.run.seed``."""
+    s = config.stars
+    rng = np.random.default_rng(config.run.seed)
+    gas_mass0 = float(background.mass(0.0))
+    gas_radius0 = float(background.scale_radius(0.0))
+    if s.start == "virial":
+        return formation.virial(
+            mass_total=s.mass_total,
+            n_stars=s.n_stars,
+            imf=s.imf,
+            gas_mass=gas_mass0,
+            gas_scale_radius=gas_radius0,
+            rng=rng,
+        )
+    phase = {
+        "eta_r": s.eta_r,
+        "eta_sigma": s.eta_sigma,
+        "kappa_sigma": s.kappa_sigma,
+        "gas_mass0": gas_mass0,
+        "gas_scale_radius0": gas_radius0,
+    }
+    if s.births is not None:
+        births = _read_table(s.births, _BIRTH_COLUMNS, "births")
+        return formation.gradual_from_births(
+            births, masses=s.births_masses, phase_space=s.births_phase_space, rng=rng, **phase
+        )
+    t_end = s.t_form_end if s.t_form_end is not None else config.gas.t_ge
+    return formation.gradual(
+        mass_total=s.mass_total,
+        n_stars=s.n_stars,
+        imf=s.imf,
+        t_start=s.t_form_start,
+        t_end=t_end,
+        rng=rng,
+        **phase,
+    )
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Output times, the Bridge step of each output interval, each star's entry time.
+
+    Attributes
+    ----------
+    output_times : (n_out + 1,) Myr, k dt_output
+    dt_bridge : (n_out,) Myr, powers of two, step of the interval ending at output k+1
+    entry : (n_stars,) Myr, first Bridge boundary >= t_birth (0 for t_birth <= 0,
+        inf for stars born after t_end); non-decreasing like t_birth
+    """
+
+    output_times: np.ndarray
+    dt_bridge: np.ndarray
+    entry: np.ndarray
+
+    @property
+    def n_outputs(self):
+        """Number of output intervals."""
+        return self.dt_bridge.size
+
+
+def make_schedule(config, background, t_birth):
+    """The :class:`Schedule` of a run (depends on the config and background only)."""
+    r = config.run
+    n_out = r.n_outputs
+    times = np.arange(n_out + 1) * r.dt_output
+    if r.dt_bridge == "auto":
+        dt = np.array(
+            [
+                timesteps.bridge_step(
+                    background,
+                    times[k],
+                    times[k + 1],
+                    eta=r.eta_bridge,
+                    dt_min=r.dt_bridge_min,
+                    dt_max=r.bridge_max,
+                )
+                for k in range(n_out)
+            ]
+        )
+    else:
+        dt = np.full(n_out, float(r.dt_bridge))
+    t_birth = np.asarray(t_birth, dtype=float)
+    entry = np.full(t_birth.shape, np.inf)
+    entry[t_birth <= 0] = 0.0
+    inside = (t_birth > 0) & (t_birth <= times[-1])
+    k = np.clip(np.ceil(t_birth[inside] / r.dt_output).astype(int) - 1, 0, n_out - 1)
+    step = dt[k]
+    t_k = times[k]
+    entry[inside] = t_k + np.ceil((t_birth[inside] - t_k) / step) * step
+    return Schedule(output_times=times, dt_bridge=dt, entry=entry)
+
+
+# -- the loop -------------------------------------------------------------------------
+
+
+@dataclass
+class _State:
+    """The run's state at an output (a synchronisation point)."""
+
+    index: int  # last output written (-1: nothing yet)
+    time: float
+    n_entered: int
+    position: np.ndarray
+    velocity: np.ndarray
+    work: float = 0.0
+    e_added: float = 0.0
+
+
+def amuse_G():
+    """G in pc (km/s)^2 / Msun with AMUSE's constants (what the N-body code uses).
+
+    It differs from :data:`dcaf_extract.constants.G_PC_KMS2_PER_MSUN` by 2.5e-4
+    (AMUSE's solar mass is 1.98892e30 kg); the stars' mutual energy must use the
+    code's value, the gas (a numpy model) uses D-CAF's, each consistent with
+    its own forces.
+    """
+    global _AMUSE_G
+    if _AMUSE_G is None:
+        from amuse.units import constants, units
+
+        _AMUSE_G = float(
+            (constants.G * (1.0 | units.MSun) / (1.0 | units.parsec)).value_in(units.kms**2)
+        )
+    return _AMUSE_G
+
+
+_AMUSE_G = None
+
+
+def _pair_potential(x_new, m_new, x_old, m_old, eps2):
+    """sum_i m_i phi_old(x_i) + mutual energy of the new stars (softened), Msun (km/s)^2."""
+    G = amuse_G()
+    e = 0.0
+    if x_old.shape[0]:
+        for lo in range(0, x_new.shape[0], 256):
+            d2 = np.sum((x_new[lo : lo + 256, None, :] - x_old[None, :, :]) ** 2, axis=-1)
+            e -= G * float(
+                np.sum(m_new[lo : lo + 256, None] * m_old[None, :] / np.sqrt(d2 + eps2))
+            )
+    if x_new.shape[0] > 1:
+        d2 = np.sum((x_new[:, None, :] - x_new[None, :, :]) ** 2, axis=-1) + eps2
+        np.fill_diagonal(d2, np.inf)
+        e -= 0.5 * G * float(np.sum(m_new[:, None] * m_new[None, :] / np.sqrt(d2)))
+    return e
+
+
+class _StepHook:
+    """A Bridge system without particles, called at the end of every drift.
+
+    Books the background's work over the step (trapezoid of the potential
+    change at the positions at both ends) and adds the stars whose entry time
+    is the end of the step.
+    """
+
+    def __init__(self, run, t_start):
+        from amuse.units import units
+
+        self.run = run
+        self._myr = units.Myr
+        self.t_prev = float(t_start)
+        self.model_time = self.t_prev | units.Myr
+        self.x_prev = run.integrator.get_positions()
+        self.dt = None
+
+    def evolve_model(self, tend, timestep=None):
+        """Called by Bridge after the N-body code and the background reached ``tend``."""
+        run = self.run
+        t = float(tend.value_in(self._myr))
+        x_now = run.integrator.get_positions()
+        n = x_now.shape[0]
+        m = run.plan.mass[:n]
+        bg = run.background
+        if n:
+            dphi = bg.potential_change(self.x_prev, self.t_prev, t) + bg.potential_change(
+                x_now, self.t_prev, t
+            )
+            run.state.work += 0.5 * float(np.sum(m * dphi))
+        x_next = x_now
+        new = run.entering(t)
+        if new.stop > new.start:
+            x_next = np.concatenate([x_now, run.add_stars(new, t, x_now, kick_dt=self.dt)])
+        self.x_prev = x_next
+        self.t_prev = t
+        self.model_time = tend
+
+
+class _Run:
+    """Everything one realization needs; see :func:`run_model`."""
+
+    def __init__(self, config, output_path, *, progress, stop_after_outputs):
+        self.config = config
+        self.path = Path(output_path)
+        self.progress = progress
+        self.stop_after = stop_after_outputs
+        self.background = make_background(config.gas)
+        self.plan = make_birth_plan(config, self.background)
+        self.schedule = make_schedule(config, self.background, self.plan.t_birth)
+        self.eps = config.run.softening_pc
+        gas0 = float(self.background.mass(0.0))
+        self.mass_scale = self.plan.total_mass + gas0
+        self.integrator = None
+        self.state = None
+        self._kick_factor = None
+        r = config.run
+        if r.integrator == "petar":
+            self.dt_soft = (
+                float(self.schedule.dt_bridge.min()) / timesteps.DEFAULT_NBODY_RATIO
+                if r.dt_soft == "auto"
+                else float(r.dt_soft)
+            )
+            if np.any(self.schedule.dt_bridge < self.dt_soft):
+                raise ValueError(
+                    f"[run] dt_soft ({self.dt_soft} Myr) exceeds the smallest Bridge step "
+                    f"({self.schedule.dt_bridge.min()} Myr)"
+                )
+
+    # -- provenance ---------------------------------------------------------------
+    def model_attrs(self):
+        g, s = self.config.gas, self.config.stars
+        m0 = float(self.background.mass(0.0))
+        r0 = float(self.background.scale_radius(0.0))
+        m_star = self.plan.total_mass
+        model = {
+            "M0": m0,
+            "R_pl0": r0,
+            "M_star": m_star,
+            "N_star": len(self.plan),
+            "SFE": m_star / (m_star + m0),
+        }
+        for key in ("t_ge", "t_exp", "F_ret_max", "t_ff", "tau_M"):
+            if getattr(g, key) is not None:
+                model[key] = getattr(g, key)
+        if s.start == "gradual":
+            model.update(eta_r=s.eta_r, eta_sigma=s.eta_sigma, kappa_sigma=s.kappa_sigma)
+            model["R_pl_star"] = s.eta_r * r0
+        else:
+            model["R_pl_star"] = r0
+        model.update(self.config.model)
+        return model
+
+    def integrator_options(self, time_origin):
+        r = self.config.run
+        opts = {
+            "mass_scale": self.mass_scale,
+            "softening": self.eps,
+            "time_origin": time_origin,
+            "channel_type": r.channel,
+        }
+        if r.integrator == "ph4":
+            opts["initial_timestep_fac"] = r.initial_timestep_fac
+        else:
+            opts.update(r_bin=r.r_bin, r_out=r.r_out, dt_soft=self.dt_soft)
+        return opts
+
+    def header(self):
+        try:
+            amuse_version = metadata.version("amuse-framework")
+        except metadata.PackageNotFoundError:  # pragma: no cover
+            amuse_version = "unknown"
+        from . import __version__
+
+        return {
+            "dcaf_version": __version__,
+            "amuse_version": amuse_version,
+            "config": self.config.to_dict(),
+            "seed": int(self.config.run.seed),
+            "integrator": self.config.run.integrator,
+            "integrator_parameters": {},
+            "model": self.model_attrs(),
+            "background": self.background.to_dict(),
+            "name": self.config.name,
+            "n_outputs_planned": int(self.schedule.n_outputs + 1),
+        }
+
+    # -- stars ----------------------------------------------------------------------
+    def entering(self, t):
+        """Slice of plan stars (beyond those entered) whose entry time is ``t``."""
+        n = self.state.n_entered
+        hi = int(np.searchsorted(self.schedule.entry, t, side="right"))
+        if hi > n and self.schedule.entry[n] < t:
+            raise RuntimeError(
+                f"stars {self.plan.id[n]}... were due at {self.schedule.entry[n]} Myr, "
+                f"now {t} Myr (schedule and loop disagree)"
+            )
+        return slice(n, max(n, hi))
+
+    def kick_factor(self):
+        """(km/s)^2/pc times Myr in km/s, with AMUSE's units (the ones Bridge kicks in)."""
+        if self._kick_factor is None:
+            from amuse.units import units
+
+            q = (1.0 | units.Myr) * (1.0 | units.kms**2 / units.parsec)
+            self._kick_factor = float(q.value_in(units.kms))
+        return self._kick_factor
+
+    def add_stars(self, sl, t, x_present, *, kick_dt):
+        """Add plan stars ``sl`` at time ``t``; book their energy; return their positions."""
+        p = self.plan
+        x, v, m = p.position[sl], p.velocity[sl], p.mass[sl]
+        n = self.state.n_entered
+        e = 0.5 * float(np.sum(m * np.sum(v * v, axis=1)))
+        e += float(np.sum(m * self.background.potential(x, t)))
+        e += _pair_potential(x, m, x_present, p.mass[:n], self.eps**2)
+        self.state.e_added += e
+        v_code = v
+        if kick_dt is not None:  # the next kick is a merged full kick: pre-subtract half
+            v_code = v - 0.5 * kick_dt * self.kick_factor() * self.background.acceleration(x, t)
+        self.integrator.add_stars(p.id[sl], m, x, v_code)
+        self.state.n_entered = sl.stop
+        return x
+
+    # -- outputs --------------------------------------------------------------------
+    def output(self, index, t):
+        n = self.state.n_entered
+        if n and self.integrator is not None:
+            st = self.integrator.get_state()
+            pos, vel = st["position"], st["velocity"]
+            kinetic = self.integrator.kinetic_energy()
+            w_stars = self.integrator.potential_energy()
+        else:
+            pos, vel = np.empty((0, 3)), np.empty((0, 3))
+            kinetic = w_stars = 0.0
+        m = self.plan.mass[:n]
+        phi_gas = float(np.sum(m * self.background.potential(pos, t))) if n else 0.0
+        total = kinetic + w_stars + phi_gas
+        scale = abs(kinetic) + abs(w_stars) + abs(phi_gas)
+        err = (total - self.state.e_added - self.state.work) / scale if scale > 0 else 0.0
+        self.state.position, self.state.velocity = pos, vel
+        self.state.index, self.state.time = index, t
+        return {
+            "index": index,
+            "time_myr": t,
+            "M_pl": float(self.background.mass(t)),
+            "R_pl": float(self.background.scale_radius(t)),
+            "id": self.plan.id[:n],
+            "mass": m,
+            "t_birth": self.plan.t_birth[:n],
+            "position": pos,
+            "velocity": vel,
+            "energy": {
+                "kinetic": kinetic,
+                "potential_stars": w_stars,
+                "potential_gas": phi_gas,
+                "work_background": self.state.work,
+                "energy_added": self.state.e_added,
+                "total": total,
+                "total_error": err,
+            },
+        }
+
+    def checkpoint(self):
+        s = self.state
+        return {
+            "time_myr": s.time,
+            "snapshot": s.index,
+            "work_background": s.work,
+            "energy_added": s.e_added,
+            "n_entered": s.n_entered,
+        }
+
+    # -- start / resume -------------------------------------------------------------
+    def start_or_resume(self):
+        """Create the RUN.h5 or resume it; return False if it is already complete."""
+        wanted = json.loads(json.dumps(self.config.to_dict()))
+        if self.path.exists():
+            data = runfile.read_run(self.path)
+            if data.config != wanted:
+                raise ValueError(
+                    f"{self.path} exists and was made with a different config; "
+                    "delete it or choose another output path"
+                )
+            if data.complete:
+                logger.info("%s is complete; nothing to do", self.path)
+                return False
+            ck = runfile.read_checkpoint(self.path)
+            if ck is not None:
+                n = int(ck["n_entered"])
+                if not np.array_equal(ck["id"], self.plan.id[:n]):
+                    raise ValueError(f"{self.path}: checkpoint stars differ from the birth plan")
+                self.state = _State(
+                    index=int(ck["snapshot"]),
+                    time=float(ck["time_myr"]),
+                    n_entered=n,
+                    position=np.asarray(ck["position"]),
+                    velocity=np.asarray(ck["velocity"]),
+                    work=float(ck["work_background"]),
+                    e_added=float(ck["energy_added"]),
+                )
+                logger.info("resuming %s from t = %g Myr", self.path, self.state.time)
+                return True
+        runfile.create_run(self.path, attrs=self.header())
+        self.state = _State(-1, 0.0, 0, np.empty((0, 3)), np.empty((0, 3)))
+        return True
+
+    # -- segments -------------------------------------------------------------------
+    def segment_end(self, index):
+        """Output index at which the segment starting after output ``index`` ends."""
+        every = self.config.run.checkpoint_every
+        n_out = self.schedule.n_outputs
+        return min(n_out, (index // every + 1) * every if index >= 0 else every)
+
+    def run(self):
+        if not self.start_or_resume():
+            return self.path
+        n_out = self.schedule.n_outputs
+        bar = _progress_bar(self.progress, total=n_out + 1, initial=self.state.index + 1)
+        try:
+            with bar:
+                while self.state.index < n_out:
+                    k_stop = self.segment_end(self.state.index)
+                    self.run_segment(k_stop, bar)
+        finally:
+            if self.integrator is not None:
+                self.integrator.stop()
+                self.integrator = None
+        return self.path
+
+    def flush(self, outputs, steps, *, checkpoint):
+        complete = self.state.index >= self.schedule.n_outputs
+        attrs = {"integrator_parameters": self.integrator_parameters}
+        runfile.append_outputs(
+            self.path,
+            outputs,
+            steps=steps,
+            checkpoint=self.checkpoint() if checkpoint else None,
+            complete=complete,
+            attrs=attrs,
+        )
+
+    @property
+    def integrator_parameters(self):
+        return getattr(self, "_integrator_parameters", {})
+
+    def run_segment(self, k_stop, bar):
+        """From the current state to output ``k_stop``: fresh worker, Bridge, outputs."""
+        sched = self.schedule
+        outputs, steps = [], []
+        try:
+            # no stars yet: nothing to integrate until the first entry
+            if self.state.n_entered == 0:
+                t_first = float(sched.entry[0]) if len(self.plan) else math.inf
+                while (
+                    self.state.index < k_stop
+                    and sched.output_times[self.state.index + 1] < t_first
+                ):
+                    k = self.state.index + 1
+                    outputs.append(self.output(k, float(sched.output_times[k])))
+                    if k > 0:
+                        steps.append(
+                            (float(sched.output_times[k - 1]), float(sched.dt_bridge[k - 1]))
+                        )
+                    self._after_output(k, bar)
+                if self.state.index >= k_stop:
+                    return
+                t_start = t_first
+            else:
+                t_start = self.state.time
+            self.start_integrator(t_start)
+            if self.state.index < 0 or sched.output_times[self.state.index] < t_start:
+                # entering exactly at t_start: before the first (half) kick, no pre-kick
+                new = self.entering(t_start)
+                self.add_stars(new, t_start, self.integrator.get_positions(), kick_dt=None)
+            if self.state.index < 0:  # output 0 with the stars born at t = 0
+                outputs.append(self.output(0, 0.0))
+                self._after_output(0, bar)
+            bridge, hook = self.make_bridge(t_start)
+            from amuse.units import units
+
+            while self.state.index < k_stop:
+                k = self.state.index + 1
+                dt = float(sched.dt_bridge[k - 1])
+                hook.dt = dt
+                t_k = float(sched.output_times[k])
+                bridge.evolve_model(t_k | units.Myr, timestep=dt | units.Myr)
+                outputs.append(self.output(k, t_k))
+                steps.append((float(sched.output_times[k - 1]), dt))
+                self._after_output(k, bar)
+        except RunInterrupted:
+            outputs = []  # as if killed: what was not checkpointed is lost
+            raise
+        except KeyboardInterrupt:
+            if outputs:
+                self.flush(outputs, steps, checkpoint=True)
+            raise
+        finally:
+            if self.integrator is not None:
+                self.integrator.stop()
+                self.integrator = None
+        self.flush(outputs, steps, checkpoint=True)
+
+    def _after_output(self, k, bar):
+        bar.update(1)
+        if self.stop_after is not None and k >= self.stop_after:
+            raise RunInterrupted(f"stopped after output {k} (stop_after_outputs)")
+
+    def start_integrator(self, t_start):
+        from .integrators import make_integrator
+
+        self.integrator = make_integrator(
+            self.config.run.integrator, **self.integrator_options(t_start)
+        )
+        self._integrator_parameters = self.integrator.parameters()
+        n = self.state.n_entered
+        if n:
+            p = self.plan
+            self.integrator.add_stars(
+                p.id[:n], p.mass[:n], self.state.position, self.state.velocity
+            )
+
+    def make_bridge(self, t_start):
+        from amuse.couple.bridge import Bridge
+        from amuse.units import units
+
+        from .bridge import BackgroundPartner
+
+        partner = BackgroundPartner(self.background, start_time=t_start)
+        hook = _StepHook(self, t_start)
+        bridge = Bridge(use_threading=False)
+        bridge.time = t_start | units.Myr
+        bridge.add_system(self.integrator.bridge_view(), (partner,))
+        bridge.add_system(partner)  # so that the background learns the time (FACTS.md)
+        bridge.add_system(hook)  # after both: sees the drifted stars and the new time
+        self.partner = partner
+        return bridge, hook
+
+
+def _progress_bar(enabled, *, total, initial):
+    if not enabled:
+        return _NoBar()
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover
+        return _NoBar()
+    return tqdm(total=total, initial=initial, unit="output", desc="dcaf-sim run")
+
+
+class _NoBar(contextlib.nullcontext):
+    def update(self, n=1):
+        pass
+
+
+def run_model(config, output_path, *, progress=False, stop_after_outputs=None):
+    """Run one realization and write its RUN.h5; resume it if a checkpoint is there.
+
+    Parameters
+    ----------
+    config : RunConfig, dict or path
+        The run config (a dict goes through RunConfig.from_dict, a path through
+        load_config).
+    output_path : path-like
+        The RUN.h5. If it exists with the same config and is incomplete, the run
+        resumes from its last checkpoint; if complete, nothing is done; with a
+        different config, ValueError.
+    progress : bool
+        Show a tqdm progress bar over the outputs.
+    stop_after_outputs : int, optional
+        Testing hook: stop (like a killed process) once output number
+        ``stop_after_outputs`` is computed; outputs after the last checkpoint
+        are discarded. The file stays incomplete and resumable.
+
+    Returns
+    -------
+    Path
+        ``output_path``.
+    """
+    if isinstance(config, str | Path):
+        config = load_config(config)
+    elif isinstance(config, dict):
+        config = RunConfig.from_dict(config)
+    elif not isinstance(config, RunConfig):
+        raise ValueError(f"config must be a RunConfig, dict or path, got {type(config).__name__}")
+    run = _Run(config, output_path, progress=progress, stop_after_outputs=stop_after_outputs)
+    try:
+        return run.run()
+    except RunInterrupted as exc:
+        logger.info("%s", exc)
+        return run.path

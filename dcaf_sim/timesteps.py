@@ -1,0 +1,165 @@
+"""The Bridge timestep rule (SPEC 2.3), pure numpy.
+
+Both the Bridge step and the N-body step are exact powers of two in Myr, and
+the Bridge step is an integer multiple of the N-body step. With the 1-Myr
+converter of :mod:`dcaf_sim.integrators` every such step is exact in the
+code's internal units too, so block timesteps stay commensurate with the
+current time after every kick (FACTS.md, "Bridge costs"). ph4 chooses its
+own block steps (powers of two in its units, i.e. in Myr) and ends every
+evolve synchronised; PeTar's tree step ``dt_soft`` is :func:`nbody_step`.
+
+The rule ("auto")
+-----------------
+For each output interval [t_a, t_b] the Bridge step is chosen from the
+background alone (so a restart chooses the same step):
+
+    t_dyn(t)   = sqrt(R_pl^3 / (G M_pl))        (1 / the orbital frequency in
+                                                 the Plummer core; inf without gas)
+    t_scale(t) = background.timescale(t)        (shortest of R/|dR/dt|, M/|dM/dt|)
+    dt         = 2^floor(log2(eta * min(t_dyn, sqrt(t_dyn * t_scale))))
+
+minimised over ``n_samples`` times in [t_a, t_b] (and just after each
+breakpoint of the background inside it), then clipped to [dt_min, dt_max].
+Reasoning: the leading errors of a kick-drift-kick splitting in a potential
+with orbital frequency omega = 1/t_dyn that changes on a timescale tau are of
+relative size (omega dt)^2 and omega dt^2 / tau; both stay below eta^2 with
+this dt. When the gas disperses, t_dyn grows without bound and dt reaches
+dt_max. The gas mass is what the Bridge integrates; the stars' mutual forces
+are inside the N-body code and need no Bridge resolution.
+
+Defaults: eta = 0.1 (:data:`DEFAULT_ETA`), dt_min = 2^-12 Myr, dt_max = the
+output cadence. For the grid's t_ff = 1 Myr models this gives 1/64 Myr at the
+peak of the collapse, the step FACTS.md measured as a good compromise. The
+convergence test in ``tests/sim_runner/test_timesteps_convergence.py`` is the
+proof that halving the step changes R_h(t) less than the
+realization-to-realization scatter.
+"""
+
+import math
+
+import numpy as np
+
+from dcaf_extract.constants import G_PC_KMS2_PER_MSUN, MYR_PER_PC_PER_KMS
+
+__all__ = [
+    "DEFAULT_ETA",
+    "DEFAULT_DT_MIN",
+    "DEFAULT_NBODY_RATIO",
+    "G_PC3_PER_MSUN_MYR2",
+    "is_power_of_two",
+    "floor_power_of_two",
+    "check_power_of_two",
+    "dynamical_time",
+    "bridge_step",
+    "nbody_step",
+]
+
+#: accuracy parameter of the rule
+DEFAULT_ETA = 0.1
+#: smallest Bridge step the rule returns, Myr
+DEFAULT_DT_MIN = 2.0**-12
+#: Bridge step / N-body step for codes with a fixed N-body step (PeTar's dt_soft)
+DEFAULT_NBODY_RATIO = 16
+#: G in pc^3 / (Msun Myr^2)
+G_PC3_PER_MSUN_MYR2 = G_PC_KMS2_PER_MSUN / MYR_PER_PC_PER_KMS**2
+
+
+def is_power_of_two(x):
+    """True when ``x`` (a float, Myr) is exactly 2^k for an integer k."""
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return False
+    return math.isfinite(x) and x > 0 and math.frexp(x)[0] == 0.5
+
+
+def floor_power_of_two(x):
+    """The largest 2^k <= x (x > 0, finite)."""
+    x = float(x)
+    if not (math.isfinite(x) and x > 0):
+        raise ValueError(f"floor_power_of_two needs a positive finite number, got {x!r}")
+    _mantissa, exponent = math.frexp(x)  # x = m 2^e, 0.5 <= m < 1
+    return math.ldexp(1.0, exponent - 1)
+
+
+def check_power_of_two(name, x):
+    """Return ``float(x)`` or raise ValueError naming ``name`` if it is not 2^k."""
+    if not is_power_of_two(x):
+        raise ValueError(f"{name} must be a power of two in Myr (e.g. 1/64 = 0.015625), got {x!r}")
+    return float(x)
+
+
+def dynamical_time(mass, scale_radius):
+    """sqrt(a^3 / (G M)) in Myr for a Plummer of ``mass`` Msun and ``scale_radius`` pc.
+
+    Vectorised; inf where the mass is 0.
+    """
+    m = np.asarray(mass, dtype=float)
+    a = np.asarray(scale_radius, dtype=float)
+    with np.errstate(divide="ignore"):
+        out = np.sqrt(a**3 / (G_PC3_PER_MSUN_MYR2 * m))
+    return out[()] if out.ndim == 0 else out
+
+
+def bridge_step(
+    background,
+    t_start,
+    t_stop,
+    *,
+    eta=DEFAULT_ETA,
+    dt_min=DEFAULT_DT_MIN,
+    dt_max,
+    n_samples=17,
+):
+    """The Bridge step (Myr, a power of two) for the interval [t_start, t_stop].
+
+    Parameters
+    ----------
+    background : dcaf_sim.background.PlummerBackground
+        Needs mass(t), scale_radius(t), timescale(t) (vectorised) and
+        optionally ``breakpoints``.
+    t_start, t_stop : float
+        The interval, Myr on the run clock.
+    eta : float
+        Accuracy parameter (> 0).
+    dt_min, dt_max : float
+        Bounds, powers of two in Myr, dt_min <= dt_max.
+    n_samples : int
+        Number of equally spaced times sampled in the interval.
+
+    Returns
+    -------
+    float
+        2^floor(log2(eta min(t_dyn, sqrt(t_dyn t_scale)))) clipped to
+        [dt_min, dt_max] (module docstring).
+    """
+    if not eta > 0:
+        raise ValueError(f"eta must be positive, got {eta!r}")
+    dt_min = check_power_of_two("dt_min", dt_min)
+    dt_max = check_power_of_two("dt_max", dt_max)
+    if dt_min > dt_max:
+        raise ValueError(f"dt_min ({dt_min}) must not exceed dt_max ({dt_max})")
+    times = list(np.linspace(float(t_start), float(t_stop), max(int(n_samples), 2)))
+    for b in getattr(background, "breakpoints", ()):
+        if t_start <= b < t_stop:
+            times.append(float(np.nextafter(b, np.inf)))
+    times = np.asarray(times)
+    t_dyn = np.asarray(dynamical_time(background.mass(times), background.scale_radius(times)))
+    t_scale = np.asarray(background.timescale(times), dtype=float)
+    with np.errstate(invalid="ignore"):
+        mixed = np.sqrt(t_dyn * t_scale)
+    mixed = np.where(np.isnan(mixed), np.inf, mixed)  # 0 * inf: no gas, no constraint
+    limit = float(np.min(np.minimum(t_dyn, mixed)))
+    if not math.isfinite(limit):
+        return dt_max
+    if limit <= 0:
+        return dt_min
+    return min(max(floor_power_of_two(eta * limit), dt_min), dt_max)
+
+
+def nbody_step(dt_bridge, ratio=DEFAULT_NBODY_RATIO):
+    """N-body step dt_bridge / ratio (ratio a power of two), Myr; for PeTar's dt_soft."""
+    check_power_of_two("dt_bridge", dt_bridge)
+    if not (isinstance(ratio, int | np.integer) and ratio >= 1 and is_power_of_two(ratio)):
+        raise ValueError(f"ratio must be a positive integer power of two, got {ratio!r}")
+    return float(dt_bridge) / int(ratio)
