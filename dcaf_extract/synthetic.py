@@ -249,8 +249,9 @@ def stars_at(births, times_myr, index, *, center=(0.0, 0.0, 0.0)):
 class PlummerGasSource:
     """Gas particles of a homologously evolving Plummer sphere, generated in seeded blocks.
 
-    Particle ``i`` has unit-Plummer position ``u_i`` (drawn once from block ``i //
-    block_size``'s own seed); at time t its position is ``center + R_pl(t) u_i``, its mass
+    Particle ``i`` has unit-Plummer position ``u_i`` (drawn from sampling block
+    ``i // SAMPLE_BLOCK``'s own seed, so the particles do not depend on how they are
+    written); at time t its position is ``center + R_pl(t) u_i``, its mass
     M_pl(t) / n, its density and potential the analytic Plummer values, and its velocity
     ``(dlnR_pl/dt) R_pl(t) u_i``.
 
@@ -261,15 +262,16 @@ class PlummerGasSource:
         Number of particles.
     seed : int or numpy.random.SeedSequence
     center : (3,) float, pc
-    block_size : int
     """
 
-    def __init__(self, gas, n, seed, *, center=(0.0, 0.0, 0.0), block_size=1 << 20):
+    #: particles per seeded sampling block
+    SAMPLE_BLOCK = 1 << 16
+
+    def __init__(self, gas, n, seed, *, center=(0.0, 0.0, 0.0)):
         if n < 1:
             raise ValueError(f"n_gas must be >= 1, got {n}")
         self.gas = gas
         self.n = int(n)
-        self.block_size = int(block_size)
         self.center = np.asarray(center, dtype=float)
         self._seed = (
             seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
@@ -279,10 +281,10 @@ class PlummerGasSource:
     def unit_positions(self, start, stop):
         """Unit-Plummer positions of particles [start, stop)."""
         out = []
-        b0, b1 = start // self.block_size, (stop - 1) // self.block_size
-        for b in range(b0, b1 + 1):
-            lo = b * self.block_size
-            hi = min(self.n, lo + self.block_size)
+        size = self.SAMPLE_BLOCK
+        for b in range(start // size, (stop - 1) // size + 1):
+            lo = b * size
+            hi = min(self.n, lo + size)
             seq = np.random.SeedSequence(self._seed.entropy, spawn_key=(*self._seed.spawn_key, b))
             rng = np.random.default_rng(seq)
             u = plummer.sample_positions(hi - lo, 1.0, rng)
@@ -453,7 +455,7 @@ def write_series(
 
     seeds = np.random.SeedSequence(seed).spawn(3)
     births = sample_births(gas, stars, np.random.default_rng(seeds[0]))
-    source = PlummerGasSource(gas, n_gas, seeds[1], block_size=block_size)
+    source = PlummerGasSource(gas, n_gas, seeds[1])
     r_max = max(source.max_radius(t) for t in times)
     if births.n:
         drift = np.max(

@@ -104,7 +104,7 @@ def detect(directory, *, codes=DETECTABLE):
     # files another format recognised as a code whose module is not available
     foreign = {}
     for _, path, _, other in rejects:
-        if other and other not in hits and other not in available_formats(codes):
+        if other and other not in hits:
             foreign.setdefault(other, []).append(path)
     if not hits:
         detail = ""
