@@ -365,7 +365,8 @@ def read_snapshot(
             )
             bgpt = None
             if with_bgpt and ("flash", "bgpt") in ds.field_list:
-                bgpt = ad["flash", "bgpt"].to_value("cm**2/s**2") / ERG_PER_G_PER_KMS2
+                # erg/g in the file; yt does not know the field, so it has no units
+                bgpt = np.asarray(ad["flash", "bgpt"].d) / ERG_PER_G_PER_KMS2
             stars, sinks, tform_by_tag = _particles(ad, part_path or path, has_particles)
             domain_lo = ds.domain_left_edge.to_value("cm") / PC_CM
             domain_hi = ds.domain_right_edge.to_value("cm") / PC_CM
