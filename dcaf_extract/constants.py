@@ -10,8 +10,12 @@ __all__ = ["G_PC_KMS2_PER_MSUN", "KMS_PER_PC_PER_MYR", "MYR_PER_PC_PER_KMS"]
 #: Gravitational constant in pc (km/s)^2 / Msun (SPEC units section).
 G_PC_KMS2_PER_MSUN = 4.30091e-3
 
-#: One pc / (km/s) expressed in Myr.
+#: One pc / (km/s) expressed in Myr (Julian year of 365.25 days, as astropy
+#: and unyt use; AMUSE's ``units.Myr`` uses 365.242199 days, 2.1e-5 longer:
+#: convert with AMUSE's own units at the AMUSE boundary).
 MYR_PER_PC_PER_KMS = 0.9777922216807892
 
-#: One pc / Myr expressed in km/s.
-KMS_PER_PC_PER_MYR = 1.0 / MYR_PER_PC_PER_KMS
+#: One pc / Myr expressed in km/s. Numerically equal to MYR_PER_PC_PER_KMS
+#: (both are pc / (km/s Myr)); a velocity v in km/s moves v / KMS_PER_PC_PER_MYR
+#: pc in one Myr.
+KMS_PER_PC_PER_MYR = MYR_PER_PC_PER_KMS
