@@ -15,6 +15,11 @@ Three steps, each a plain function of arrays:
    least-squares value sum(w F h) / sum(w h^2); a bounded 1-D minimisation in
    ln R (a coarse grid, then ``scipy.optimize.minimize_scalar(method="bounded")``
    around the best grid point) gives R_pl(t). At t0, F = 1 so R = R_pl0, S = 1.
+   Weights: inverse Poisson variances by default (``weighting="poisson"``).
+   Limitation (inherent in the method): once the gas has expanded so far that
+   every r_i << R_pl, g(r_i; R) ~ (r_i / R)^3 and only S R^-3 is constrained;
+   R_pl and S then scatter together (a few per cent beyond R_pl ~ 3 R_pl0 with
+   5e4 particles), while the retention they reconstruct stays accurate.
 3. :func:`fit_global_mass`: M0 by linear least squares of M0 S(t) g(r_i; R_pl(t))
    against the measured enclosed masses, all shells and snapshots together.
 
@@ -38,6 +43,7 @@ __all__ = [
     "DEFAULT_ONSET_RESIDUAL",
     "DEFAULT_RADIUS_RANGE",
     "DEFAULT_TEXP_RANGE",
+    "DEFAULT_WEIGHTING",
     "fit_onset_radius",
     "best_scale",
     "fit_retention_snapshot",
@@ -51,6 +57,10 @@ __all__ = [
 
 #: Residual of the onset shape fit: "absolute" (M_i - A g_i) or "relative".
 DEFAULT_ONSET_RESIDUAL = "absolute"
+#: Weighting of the per-snapshot retention fit: "poisson" or "uniform".
+DEFAULT_WEIGHTING = "poisson"
+#: Floor on the model retention in the Poisson weights (keeps them finite).
+_F_FLOOR = 1e-6
 #: Search range of the per-snapshot Plummer radius, as factors (low, high) of R_pl0.
 DEFAULT_RADIUS_RANGE = (1e-2, 1e2)
 #: Search range of t_exp, as factors (low, high) of the post-peak time span.
@@ -134,7 +144,15 @@ def _shape_ratio(radii, r_pl, r_pl0):
 
 
 def fit_retention_snapshot(
-    radii, f_ret, r_pl0, *, weights=None, radius_range=DEFAULT_RADIUS_RANGE
+    radii,
+    f_ret,
+    r_pl0,
+    *,
+    weighting=DEFAULT_WEIGHTING,
+    enclosed_t0=None,
+    weights=None,
+    radius_range=DEFAULT_RADIUS_RANGE,
+    iterations=2,
 ):
     """Plummer radius R_pl (pc) and mass factor S = M_pl / M0 of one snapshot.
 
@@ -149,10 +167,21 @@ def fit_retention_snapshot(
         Measured retention F_ret(f_i, t).
     r_pl0 : float
         Onset Plummer radius, pc.
+    weighting : {"poisson", "uniform"}
+        "poisson" (default): w_i = M(<r_i, t0) / F_model,i, the inverse Poisson
+        variance of F_i for elements of equal mass, with F_model from the
+        previous iteration (a uniform fit first, then ``iterations`` reweighted
+        fits; model-based weights avoid the bias of weighting by the data).
+        It halves the scatter of R_pl during the collapse on sampled Plummer
+        clouds. "uniform": the paper's plain least squares (or ``weights``).
+    enclosed_t0 : (m,) float
+        Onset enclosed masses M(<r_i, t0), Msun; needed for "poisson".
     weights : (m,) float or None
-        Least-squares weights (default equal: the paper's plain least squares).
+        Explicit weights for "uniform".
     radius_range : (float, float)
         Factors of R_pl0 bounding the search.
+    iterations : int
+        Reweighting iterations for "poisson".
 
     Returns
     -------
@@ -160,28 +189,36 @@ def fit_retention_snapshot(
     """
     radii = np.asarray(radii, dtype=float)
     f_ret = np.asarray(f_ret, dtype=float)
-
-    def cost(a):
-        h = _shape_ratio(radii, a, r_pl0)
-        s = best_scale(f_ret, h, weights)
-        w = 1.0 if weights is None else weights
-        return float(np.sum(w * (f_ret - s * h) ** 2))
-
     if np.all(f_ret <= 0):
         raise ValueError("no gas left inside any retention shell: the Plummer fit is undefined")
-    r_pl = _minimise_log(cost, radius_range[0] * r_pl0, radius_range[1] * r_pl0)
-    return r_pl, best_scale(f_ret, _shape_ratio(radii, r_pl, r_pl0), weights)
+    if weighting not in ("poisson", "uniform"):
+        raise ValueError(f"weighting must be 'poisson' or 'uniform', got {weighting!r}")
+    if weighting == "poisson" and enclosed_t0 is None:
+        raise ValueError("weighting='poisson' needs enclosed_t0 (the onset enclosed masses)")
+
+    def fit(w):
+        def cost(a):
+            h = _shape_ratio(radii, a, r_pl0)
+            s = best_scale(f_ret, h, w)
+            return float(np.sum((1.0 if w is None else w) * (f_ret - s * h) ** 2))
+
+        a = _minimise_log(cost, radius_range[0] * r_pl0, radius_range[1] * r_pl0)
+        return a, best_scale(f_ret, _shape_ratio(radii, a, r_pl0), w)
+
+    r_pl, s = fit(weights if weighting == "uniform" else None)
+    if weighting == "poisson":
+        m0 = np.asarray(enclosed_t0, dtype=float)
+        for _ in range(int(iterations)):
+            f_model = s * _shape_ratio(radii, r_pl, r_pl0)
+            w = m0 / np.maximum(f_model, _F_FLOOR)
+            r_pl, s = fit(w / np.max(w))
+    return r_pl, s
 
 
-def fit_retention_series(radii, f_ret, r_pl0, *, weights=None, radius_range=DEFAULT_RADIUS_RANGE):
+def fit_retention_series(radii, f_ret, r_pl0, **options):
     """:func:`fit_retention_snapshot` over a (n_t, m) retention array; returns (R_pl, S) arrays."""
     f_ret = np.atleast_2d(np.asarray(f_ret, dtype=float))
-    out = np.array(
-        [
-            fit_retention_snapshot(radii, row, r_pl0, weights=weights, radius_range=radius_range)
-            for row in f_ret
-        ]
-    )
+    out = np.array([fit_retention_snapshot(radii, row, r_pl0, **options) for row in f_ret])
     return out[:, 0], out[:, 1]
 
 

@@ -47,13 +47,17 @@ def test_per_snapshot_fit_exact_model():
     t = np.linspace(0.0, 4.0, 21)
     ri = plummer.lagrangian_radius(np.array(DEFAULT_FRACTIONS), TRUE.R_pl0)
     f = model_retention(TRUE, t, ri)
-    r_pl, s = fit_retention_series(ri, f, TRUE.R_pl0)
-    np.testing.assert_allclose(r_pl, TRUE.scale_radius(t), rtol=1e-7)
-    np.testing.assert_allclose(s, 1.0, rtol=1e-7)
-    np.testing.assert_allclose(reconstructed_retention(ri, s, r_pl, TRUE.R_pl0), f, rtol=1e-7)
+    m_t0 = TRUE.M0 * plummer.enclosed_fraction(ri, TRUE.R_pl0)
+    for opts in ({"weighting": "uniform"}, {"enclosed_t0": m_t0}):
+        r_pl, s = fit_retention_series(ri, f, TRUE.R_pl0, **opts)
+        np.testing.assert_allclose(r_pl, TRUE.scale_radius(t), rtol=1e-7)
+        np.testing.assert_allclose(s, 1.0, rtol=1e-7)
+        np.testing.assert_allclose(reconstructed_retention(ri, s, r_pl, TRUE.R_pl0), f, rtol=1e-7)
     # a mass change is found as S
-    r1, s1 = fit_retention_snapshot(ri, 0.6 * f[5], TRUE.R_pl0)
+    r1, s1 = fit_retention_snapshot(ri, 0.6 * f[5], TRUE.R_pl0, enclosed_t0=m_t0)
     assert (r1, s1) == (pytest.approx(TRUE.scale_radius(t[5]), rel=1e-7), pytest.approx(0.6))
+    with pytest.raises(ValueError, match="enclosed_t0"):
+        fit_retention_snapshot(ri, f[5], TRUE.R_pl0)
     # global mass
     enclosed = TRUE.M0 * plummer.enclosed_fraction(ri[None, :], r_pl[:, None])
     assert fit_global_mass(ri, enclosed, s, r_pl) == pytest.approx(TRUE.M0, rel=1e-9)
@@ -72,8 +76,14 @@ def test_fits_on_sampled_homologous_cloud(rng):
     r_pl0, _ = fit_onset_radius(ri, enclosed[0])
     assert r_pl0 == pytest.approx(TRUE.R_pl0, rel=0.02)
     f = retention(enclosed, enclosed[0])
-    r_pl, s = fit_retention_series(ri, f, r_pl0)
-    np.testing.assert_allclose(r_pl, TRUE.scale_radius(t), rtol=0.02)
+    r_pl, s = fit_retention_series(ri, f, r_pl0, enclosed_t0=enclosed[0])
+    # R_pl within 2% while the shells still resolve the profile's curvature (R_pl < 3 R_pl0:
+    # beyond, F ~ S R^-3 at every shell and R, S scatter together; gasfit docstring)
+    ok = TRUE.scale_radius(t) < 3 * TRUE.R_pl0
+    assert ok.sum() >= 17
+    np.testing.assert_allclose(r_pl[ok], TRUE.scale_radius(t)[ok], rtol=0.02)
+    fit = reconstructed_retention(ri, s, r_pl, r_pl0)
+    np.testing.assert_allclose(fit, f, atol=0.02 * f.max())
     assert fit_global_mass(ri, enclosed, s, r_pl) == pytest.approx(TRUE.M0, rel=0.02)
 
 

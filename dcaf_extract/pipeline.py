@@ -1,0 +1,764 @@
+"""Snapshot- and series-level extraction drivers (SPEC 1.1-1.6).
+
+Passes over a series (each snapshot result is cached, so a rerun or an
+interrupted run resumes and gives identical tables):
+
+1. **Region** (only when no region radius is given): the stars of every
+   snapshot, for the 90% stellar-mass radius. Uses ``series.read_stars(i)``
+   when the series offers a stars-only read; otherwise it reads the snapshot.
+2. **Onset**: the t0 snapshot fixes the retention radii r_i (fractions of its
+   whole gas mass, or of the gas within ``total_radius``), the calibration
+   radius r_cal and R_pl0 (onset shape fit). The same read also yields the t0
+   snapshot's full result, so the next pass does not read it again.
+3. **Gas**: every other snapshot, once: enclosed masses inside r_i and r_cal,
+   equal-volume shell profiles of density and potential, the per-snapshot
+   Plummer fit (R_pl, S), the shell means of the unit Plummer potential for the
+   later comparison, and the star records.
+
+Passes 1 and 3 run in parallel over snapshots with Dask (``workers > 1``:
+the local "processes" scheduler; results do not depend on the worker count).
+The series-level step then fits M0 and the two-phase model, collects the birth
+records and writes the tables into a temporary directory inside the output
+directory, moved into place only when all are written.
+
+Per-snapshot results are ``OUTDIR/.cache/<pass>-<key>.npz``, the key a hash of
+the snapshot's files (path, size, mtime) and of every input the pass depends on.
+"""
+
+import hashlib
+import json
+import logging
+import os
+import shutil
+import sys
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import plummer
+from .births import (
+    DEFAULT_DISPERSION_METHOD,
+    DEFAULT_STARS_PER_BIN,
+    BirthCollector,
+    birth_parameters,
+)
+from .constants import G_PC_KMS2_PER_MSUN
+from .gasfit import (
+    DEFAULT_ONSET_RESIDUAL,
+    fit_global_mass,
+    fit_onset_radius,
+    fit_retention_snapshot,
+    fit_two_phase,
+    model_retention,
+    reconstructed_retention,
+)
+from .gasmodel import DEFAULT_F_CAL
+from .region import DEFAULT_REGION_FRACTION, analysis_center, region_radius, stellar_mass_radius
+from .retention import DEFAULT_FRACTIONS, enclosed_mass, lagrangian_radii, radii_about
+from .shells import (
+    DEFAULT_N_SHELLS,
+    PERCENTILES,
+    equal_volume_edges,
+    potential_offset,
+    shell_mass_density,
+    shell_rms_radius,
+    shell_statistics,
+    shell_volumes,
+)
+
+__all__ = [
+    "CACHE_DIR",
+    "ExtractOptions",
+    "ExtractionResult",
+    "analyse_gas",
+    "star_records",
+    "run_extraction",
+]
+
+log = logging.getLogger(__name__)
+
+#: Cache sub-directory of the output directory.
+CACHE_DIR = ".cache"
+#: Bump when a cached result's content changes meaning.
+_CACHE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class ExtractOptions:
+    """Every option of the extraction (SPEC defaults).
+
+    Attributes
+    ----------
+    n_shells : int
+        Equal-volume shells inside the region (SPEC 1.1).
+    fractions : tuple of float
+        Gas mass fractions of the retention shells (SPEC 1.2).
+    f_cal : float
+        Calibration shell of the two-phase fit (SPEC 1.4).
+    region_radius : float or None
+        Region radius, pc; None = the largest 90% stellar-mass radius (SPEC 1).
+    region_fraction : float
+        Stellar mass fraction defining the default region radius.
+    total_radius : float or None
+        Count the cloud's "whole gas mass" at t0 inside this radius (pc); None = all gas.
+    center : tuple of 3 float or None
+        Analysis centre, pc (None = ``snapshot.center``, the domain centre).
+    onset_residual : str
+        Residual of the onset shape fit (:func:`dcaf_extract.gasfit.fit_onset_radius`).
+    dispersion_method : str
+        Estimator of the birth dispersion profile ("likelihood" or "binned").
+    stars_per_bin : int
+        Stars per bin for ``dispersion_method="binned"``.
+    birth_mass : str
+        Mass of a birth record: "last" (mass in the last snapshot holding the star) or "first".
+    mdot : float
+        Collapse-phase gas mass rate of the two-phase model, Msun/Myr (SPEC 1.4: 0).
+    """
+
+    n_shells: int = DEFAULT_N_SHELLS
+    fractions: tuple = DEFAULT_FRACTIONS
+    f_cal: float = DEFAULT_F_CAL
+    region_radius: float | None = None
+    region_fraction: float = DEFAULT_REGION_FRACTION
+    total_radius: float | None = None
+    center: tuple | None = None
+    onset_residual: str = DEFAULT_ONSET_RESIDUAL
+    dispersion_method: str = DEFAULT_DISPERSION_METHOD
+    stars_per_bin: int = DEFAULT_STARS_PER_BIN
+    birth_mass: str = "last"
+    mdot: float = 0.0
+
+    def __post_init__(self):
+        fr = tuple(float(f) for f in self.fractions)
+        object.__setattr__(self, "fractions", fr)
+        if len(fr) < 2 or any(not 0 < f < 1 for f in fr) or len(set(fr)) != len(fr):
+            raise ValueError(f"fractions must be >= 2 distinct values in (0, 1), got {fr}")
+        if not 0 < self.f_cal < 1:
+            raise ValueError(f"f_cal must lie in (0, 1), got {self.f_cal!r}")
+        if int(self.n_shells) != self.n_shells or self.n_shells < 1:
+            raise ValueError(f"n_shells must be a positive integer, got {self.n_shells!r}")
+        for name in ("region_radius", "total_radius"):
+            v = getattr(self, name)
+            if v is not None and not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive radius in pc, got {v!r}")
+        if self.center is not None:
+            c = tuple(float(x) for x in self.center)
+            if len(c) != 3 or not all(np.isfinite(c)):
+                raise ValueError(f"center must be three finite numbers (pc), got {self.center!r}")
+            object.__setattr__(self, "center", c)
+        if not 0 < self.region_fraction <= 1:
+            raise ValueError(f"region_fraction must lie in (0, 1], got {self.region_fraction!r}")
+
+    def to_dict(self):
+        """Plain dict (provenance)."""
+        return asdict(self)
+
+
+@dataclass
+class ExtractionResult:
+    """What :func:`run_extraction` computed and wrote.
+
+    Attributes
+    ----------
+    benchmark : dict
+        The benchmark row.
+    gas_table : dict of arrays
+    files : dict
+        Name -> path of each written file.
+    model : TwoPhaseGasModel
+        Fitted on the clock "time since t0".
+    reads : int
+        Snapshot reads this run performed (0 on a fully cached rerun).
+    """
+
+    benchmark: dict
+    gas_table: dict
+    files: dict
+    model: object
+    reads: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------- per snapshot
+
+
+def star_records(snapshot, center, *, region_fraction=DEFAULT_REGION_FRACTION):
+    """Star arrays of one snapshot about ``center`` and its stellar mass radius.
+
+    Returns a dict: ``time`` (Myr, simulation clock), ``id``, ``position`` (n, 3)
+    pc relative to ``center``, ``velocity``, ``mass``, ``formation_time``
+    (simulation clock, NaN where unknown), ``r_region`` (the radius holding
+    ``region_fraction`` of the stellar mass, NaN without stars).
+    """
+    s = snapshot.stars
+    pos = np.asarray(s.position, dtype=float).reshape(-1, 3) - center[None, :]
+    return {
+        "time": np.float64(snapshot.time),
+        "id": np.asarray(s.id, dtype=np.int64),
+        "position": pos,
+        "velocity": np.asarray(s.velocity, dtype=float).reshape(-1, 3),
+        "mass": np.asarray(s.mass, dtype=float),
+        "formation_time": np.asarray(s.formation_time, dtype=float),
+        "r_region": np.float64(
+            stellar_mass_radius(pos, s.mass, np.zeros(3), fraction=region_fraction)
+        ),
+    }
+
+
+def analyse_gas(
+    snapshot, center, *, radii, r_cal, edges, r_pl0=None, enclosed_t0=None, G=G_PC_KMS2_PER_MSUN
+):
+    """Per-snapshot gas work (SPEC 1.1-1.3) on one snapshot.
+
+    Parameters
+    ----------
+    snapshot : Snapshot
+    center : (3,) float, pc
+    radii : (m,) float
+        Fixed retention radii, pc.
+    r_cal : float
+        Calibration radius, pc.
+    edges : (k + 1,) float
+        Equal-volume shell edges, pc.
+    r_pl0 : float, optional
+        Onset Plummer radius, pc: with ``enclosed_t0`` enables the per-snapshot fit.
+    enclosed_t0 : (m,) float, optional
+        Onset enclosed masses, Msun.
+
+    Returns
+    -------
+    dict of numpy arrays / scalars (see the keys below), cacheable with ``np.savez``.
+    """
+    gas = snapshot.gas
+    r = radii_about(gas.position, center)
+    mass = np.asarray(gas.mass, dtype=float)
+    enclosed = enclosed_mass(r, mass, np.append(radii, [r_cal, edges[-1]]))
+    out = {
+        "time": np.float64(snapshot.time),
+        "enclosed": enclosed[:-2],
+        "enclosed_cal": np.float64(enclosed[-2]),
+        "gas_mass_region": np.float64(enclosed[-1]),
+        "gas_mass_total": np.float64(mass.sum()),
+    }
+    dens, shell_mass = shell_mass_density(r, mass, edges)
+    dstats = shell_statistics(r, gas.density, edges, weights=mass)
+    out.update(
+        count=dstats.count,
+        shell_mass=shell_mass,
+        mean_density=dens,
+        density_percentiles=dstats.percentiles,
+        rms_radius=shell_rms_radius(r, mass, edges),
+    )
+    has_pot = gas.potential is not None
+    out["has_potential"] = np.bool_(has_pot)
+    if has_pot:
+        pstats = shell_statistics(r, gas.potential, edges, weights=mass)
+        out["potential_mean"] = pstats.mean
+        out["potential_percentiles"] = pstats.percentiles
+    if r_pl0 is not None and enclosed_t0 is not None:
+        f_ret = out["enclosed"] / enclosed_t0
+        if not np.any(f_ret > 0):  # no gas left in any shell: no Plummer to fit
+            out["R_pl"], out["S"] = np.float64(np.nan), np.float64(0.0)
+            out["unit_potential_mean"] = np.full(len(edges) - 1, np.nan)
+            return out
+        r_pl, s = fit_retention_snapshot(radii, f_ret, r_pl0, enclosed_t0=enclosed_t0)
+        out["R_pl"], out["S"] = np.float64(r_pl), np.float64(s)
+        # shell means of the Plummer potential per unit mass (same elements and weights),
+        # so the series step can compare M0 S u + C with the measured potential exactly
+        unit = shell_statistics(r, -G / np.sqrt(r * r + r_pl * r_pl), edges, weights=mass)
+        out["unit_potential_mean"] = unit.mean
+    return out
+
+
+# --------------------------------------------------------------------- caching
+
+
+def _snapshot_files(series, i):
+    """The files (path, size, mtime) behind snapshot ``i``."""
+    path = Path(series.paths[i])
+    files = []
+    if path.is_dir():
+        files = sorted(p for p in path.rglob("*") if p.is_file())
+    elif path.exists():
+        files = [path]
+        info = series.file_info() if hasattr(series, "file_info") else []
+        digits = _last_digits(path.name)
+        for rec in info:
+            p = Path(rec["path"])
+            if p != path and p.parent == path.parent and digits and _last_digits(p.name) == digits:
+                files.append(p)
+    out = []
+    for p in files:
+        st = p.stat()
+        out.append((str(p.resolve()), st.st_size, st.st_mtime_ns))
+    return out
+
+
+def _last_digits(name):
+    import re
+
+    groups = re.findall(r"\d+", name)
+    return groups[-1] if groups else None
+
+
+def _key(series, i, kind, context):
+    payload = json.dumps(
+        {
+            "v": _CACHE_VERSION,
+            "kind": kind,
+            "files": _snapshot_files(series, i),
+            "index_path": str(series.paths[i]),
+            "context": context,
+        },
+        sort_keys=True,
+        default=_jsonable,
+    )
+    return f"{kind}-{hashlib.sha1(payload.encode()).hexdigest()}"
+
+
+def _jsonable(x):
+    if isinstance(x, np.ndarray):
+        return [repr(float(v)) for v in x.ravel()]
+    if isinstance(x, np.floating | float):
+        return repr(float(x))
+    if isinstance(x, np.integer):
+        return int(x)
+    return str(x)
+
+
+def _context_json(d):
+    return {
+        k: (_jsonable(v) if isinstance(v, np.ndarray | np.floating) else v) for k, v in d.items()
+    }
+
+
+def _load(cache_dir, key):
+    path = Path(cache_dir) / f"{key}.npz"
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError):  # a torn or foreign file: recompute
+        log.warning("ignoring unreadable cache file %s", path)
+        return None
+
+
+def _save(cache_dir, key, result):
+    cache_dir = Path(cache_dir)
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{key}.", suffix=".npz", dir=cache_dir)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **result)
+        os.replace(tmp, cache_dir / f"{key}.npz")
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _prefixed(d, prefix):
+    return {f"{prefix}{k}": v for k, v in d.items()}
+
+
+def _unprefixed(d, prefix):
+    return {k[len(prefix) :]: v for k, v in d.items() if k.startswith(prefix)}
+
+
+# --------------------------------------------------------------------- tasks
+
+
+def _read_stars(series, i):
+    reader = getattr(series, "read_stars", None)
+    if reader is not None:
+        return reader(i), False
+    return series[i], True
+
+
+def _stars_task(series, i, cache_dir, key, center, region_fraction):
+    cached = _load(cache_dir, key)
+    if cached is not None:
+        return cached, 0
+    snap, _full = _read_stars(series, i)
+    c = analysis_center(snap, center)
+    res = star_records(snap, c, region_fraction=region_fraction)
+    res["center"] = c
+    _save(cache_dir, key, res)
+    return res, 1
+
+
+def _gas_task(series, i, cache_dir, key, center, context, snapshot=None):
+    cached = _load(cache_dir, key)
+    if cached is not None:
+        return cached, 0
+    snap = series[i] if snapshot is None else snapshot
+    c = analysis_center(snap, center)
+    res = _prefixed(analyse_gas(snap, c, **context), "gas_")
+    res.update(_prefixed(star_records(snap, c), "star_"))
+    res["center"] = c
+    _save(cache_dir, key, res)
+    return res, 0 if snapshot is not None else 1
+
+
+def _run_tasks(func, calls, *, workers, progress, desc):
+    """Run ``func(*args)`` for each args tuple; returns results in order."""
+    from tqdm.auto import tqdm
+
+    bar = tqdm(
+        total=len(calls),
+        desc=desc,
+        unit="snap",
+        file=sys.stderr,
+        disable=not progress,
+        leave=False,
+    )
+    try:
+        if workers <= 1 or len(calls) <= 1:
+            out = []
+            for args in calls:
+                out.append(func(*args))
+                bar.update(1)
+            return out
+        import dask
+        from dask.callbacks import Callback
+
+        tasks = [
+            dask.delayed(func, pure=False)(*args, dask_key_name=f"snap-{desc}-{j}")
+            for j, args in enumerate(calls)
+        ]
+
+        class _Bar(Callback):
+            def _posttask(self, key, result, dsk, state, worker_id):
+                name = key[0] if isinstance(key, tuple) else key
+                if str(name).startswith("snap-"):
+                    bar.update(1)
+
+        with _Bar():
+            return list(dask.compute(*tasks, scheduler="processes", num_workers=workers))
+    finally:
+        bar.close()
+
+
+# --------------------------------------------------------------------- series
+
+
+def _series_times(series):
+    return np.asarray(series.times_myr, dtype=float)
+
+
+def _file_info(series):
+    info = series.file_info() if hasattr(series, "file_info") else []
+    return [
+        {"path": str(d["path"]), "size": int(d["size"]), "mtime": float(d["mtime"])} for d in info
+    ]
+
+
+def run_extraction(series, outdir, *, options=None, workers=1, progress=False, extra_meta=None):
+    """Extract the tables of SPEC 1.6 from a snapshot series into ``outdir``.
+
+    Parameters
+    ----------
+    series : SnapshotSeries-like
+        ``len``, ``times_myr``, ``paths``, ``t0_index``, ``[i] -> Snapshot``,
+        ``file_info()``; optionally ``read_stars(i)`` (a stars-only read) and ``code``.
+    outdir : path-like
+        Created if missing; the tables are moved into it at the end, the cache
+        lives in ``outdir/.cache``.
+    options : ExtractOptions, optional
+    workers : int
+        Dask worker processes (1 = serial, in this process).
+    progress : bool
+        tqdm progress bars on stderr.
+    extra_meta : dict, optional
+        Added to the provenance (e.g. the input directory and the command).
+
+    Returns
+    -------
+    ExtractionResult
+    """
+    from . import tables
+
+    options = ExtractOptions() if options is None else options
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    cache_dir = outdir / CACHE_DIR
+    n = len(series)
+    if n == 0:
+        raise ValueError("the snapshot series is empty")
+    times = _series_times(series)
+    i0 = int(series.t0_index)
+    t0 = float(times[i0])
+    center = options.center
+    center_arr = None if center is None else np.asarray(center, dtype=float)
+    reads = 0
+
+    # pass 1: region
+    if options.region_radius is None:
+        ctx = {"center": center, "fraction": options.region_fraction}
+        calls = [
+            (
+                series,
+                i,
+                cache_dir,
+                _key(series, i, "stars", ctx),
+                center_arr,
+                options.region_fraction,
+            )
+            for i in range(n)
+        ]
+        star_pass = _run_tasks(
+            _stars_task, calls, workers=workers, progress=progress, desc="stars"
+        )
+        reads += sum(r for _, r in star_pass)
+        r_region = region_radius([float(res["r_region"]) for res, _ in star_pass])
+    else:
+        r_region = float(options.region_radius)
+    edges = equal_volume_edges(r_region, options.n_shells)
+    log.info("analysis region radius %.6g pc", r_region)
+
+    # pass 2: onset
+    onset_ctx = {
+        "center": center,
+        "total_radius": options.total_radius,
+        "fractions": list(options.fractions),
+        "f_cal": options.f_cal,
+        "onset_residual": options.onset_residual,
+    }
+    onset_key = _key(series, i0, "onset", onset_ctx)
+    onset = _load(cache_dir, onset_key)
+    snap0 = None
+    if onset is None:
+        snap0 = series[i0]
+        reads += 1
+        c0 = analysis_center(snap0, center_arr)
+        r = radii_about(snap0.gas.position, c0)
+        m = np.asarray(snap0.gas.mass, dtype=float)
+        if options.total_radius is not None:
+            keep = r <= options.total_radius
+            r, m = r[keep], m[keep]
+        if len(m) == 0:
+            raise ValueError(f"{series.paths[i0]}: no gas at the onset snapshot")
+        radii = lagrangian_radii(r, m, options.fractions)
+        r_cal = float(lagrangian_radii(r, m, [options.f_cal])[0])
+        enclosed0 = enclosed_mass(r, m, radii)
+        r_pl0, amp = fit_onset_radius(radii, enclosed0, onset_residual=options.onset_residual)
+        onset = {
+            "radii": radii,
+            "r_cal": np.float64(r_cal),
+            "enclosed0": enclosed0,
+            "R_pl0": np.float64(r_pl0),
+            "amplitude": np.float64(amp),
+            "total_mass": np.float64(m.sum()),
+        }
+        _save(cache_dir, onset_key, onset)
+    radii = np.asarray(onset["radii"], dtype=float)
+    r_pl0 = float(onset["R_pl0"])
+    context = {
+        "radii": radii,
+        "r_cal": float(onset["r_cal"]),
+        "edges": edges,
+        "r_pl0": r_pl0,
+        "enclosed_t0": np.asarray(onset["enclosed0"], dtype=float),
+    }
+    gas_ctx = {"center": center, **_context_json(context)}
+    keys = [_key(series, i, "gas", gas_ctx) for i in range(n)]
+
+    # pass 3: gas (the onset snapshot first, from memory when it was just read)
+    results = [None] * n
+    results[i0], nread = _gas_task(
+        series, i0, cache_dir, keys[i0], center_arr, context, snapshot=snap0
+    )
+    reads += nread
+    del snap0
+    others = [i for i in range(n) if i != i0]
+    calls = [(series, i, cache_dir, keys[i], center_arr, context) for i in others]
+    for i, (res, nread) in zip(
+        others,
+        _run_tasks(_gas_task, calls, workers=workers, progress=progress, desc="gas"),
+        strict=True,
+    ):
+        results[i] = res
+        reads += nread
+    gas = [_unprefixed(res, "gas_") for res in results]
+    stars = [_unprefixed(res, "star_") for res in results]
+
+    # series level
+    after = np.arange(n) >= i0
+    t_rel = times - t0
+    enclosed = np.array([g["enclosed"] for g in gas])
+    f_ret = enclosed / np.asarray(onset["enclosed0"], dtype=float)[None, :]
+    cal = np.array([float(g["enclosed_cal"]) for g in gas]) / float(gas[i0]["enclosed_cal"])
+    r_pl = np.array([float(g["R_pl"]) for g in gas])
+    s = np.array([float(g["S"]) for g in gas])
+    usable = after & np.isfinite(r_pl)
+    m0 = fit_global_mass(radii, enclosed[usable], s[usable], r_pl[usable])
+    two = fit_two_phase(
+        t_rel[after],
+        radii,
+        f_ret[after],
+        cal[after],
+        r_pl0=r_pl0,
+        m0=m0,
+        t0=0.0,
+        f_cal=options.f_cal,
+        mdot=options.mdot,
+    )
+    model = two.model
+    f_fit = reconstructed_retention(radii, s, r_pl, r_pl0)
+    with np.errstate(over="ignore"):
+        f_model = model_retention(model, t_rel, radii)
+
+    collector = BirthCollector(mass_from=options.birth_mass)
+    for st in stars:
+        collector.add(
+            float(st["time"]),
+            st["id"],
+            st["position"],
+            st["velocity"],
+            st["mass"],
+            st["formation_time"],
+        )
+    rec = collector.records()
+    if rec.n == 0:
+        raise ValueError("no stars in the series: birth phase space undefined")
+    gas_region_t0 = float(gas[i0]["gas_mass_region"])
+    bp = birth_parameters(
+        rec,
+        r_pl0=r_pl0,
+        m0=m0,
+        gas_mass_region_t0=gas_region_t0,
+        method=options.dispersion_method,
+        stars_per_bin=options.stars_per_bin,
+    )
+    benchmark = {
+        "F_ret_max": model.F_ret_max,
+        "t_ge": model.t_ge,
+        "t_exp": model.t_exp,
+        "tau_col": model.tau_col,
+        "t_ff": bp["t_ff"],
+        "M_star": bp["M_star"],
+        "SFE": bp["SFE"],
+        "R_pl0": r_pl0,
+        "M0": m0,
+        "R_pl_star": bp["R_pl_star"],
+        "sigma0": bp["sigma0"],
+        "kappa_sigma": bp["kappa_sigma"],
+        "eta_r": bp["eta_r"],
+        "eta_sigma": bp["eta_sigma"],
+        "N_star": bp["N_star"],
+        "R_pl_ge": model.R_pl_ge,
+        "f_cal": options.f_cal,
+        "t0_sim": t0,
+        "region_radius": r_region,
+        "M_gas_region_t0": gas_region_t0,
+        "M_gas_total_t0": float(onset["total_mass"]),
+        "t_exp_residual": two.t_exp_residual,
+    }
+
+    # profiles
+    vol = shell_volumes(edges)
+    profiles = []
+    for i, (g, st) in enumerate(zip(gas, stars, strict=True)):
+        sr = np.linalg.norm(st["position"], axis=1) if len(st["mass"]) else np.zeros(0)
+        s_dens, s_mass = shell_mass_density(sr, st["mass"], edges)
+        m_pl = m0 * s[i]
+        prof = {
+            "time": float(t_rel[i]),
+            "time_sim": float(times[i]),
+            "path": str(series.paths[i]),
+            "M_pl": m_pl,
+            "R_pl": r_pl[i],
+            "edges": edges,
+            "rms_radius": g["rms_radius"],
+            "count": g["count"],
+            "shell_mass": g["shell_mass"],
+            "mean_density": g["mean_density"],
+            "density_percentiles": g["density_percentiles"],
+            "stellar_mass": s_mass,
+            "stellar_count": np.bincount(
+                np.clip(np.searchsorted(edges, sr, side="right") - 1, 0, None)[sr < edges[-1]],
+                minlength=len(vol),
+            ),
+            "stellar_density": s_dens,
+            # shell-averaged Plummer density: the model's shell mass over the shell volume
+            "plummer_density": m_pl * np.diff(plummer.enclosed_fraction(edges, r_pl[i])) / vol,
+        }
+        if bool(g["has_potential"]):
+            model_phi = m_pl * g["unit_potential_mean"]
+            c, rms = potential_offset(g["potential_mean"], model_phi, weights=g["shell_mass"])
+            prof.update(
+                potential_mean=g["potential_mean"],
+                potential_percentiles=g["potential_percentiles"],
+                plummer_potential=model_phi + c,
+                potential_offset=c,
+                potential_rms=rms,
+            )
+        profiles.append(prof)
+
+    # tables: into a temporary directory, moved in when all are written
+    provenance = tables.make_provenance(
+        inputs=_file_info(series),
+        options=options.to_dict(),
+        extra={
+            "code": getattr(series, "code", None),
+            "t0_sim_myr": t0,
+            "n_snapshots": n,
+            **(extra_meta or {}),
+        },
+    )
+    m_ret = len(radii)
+    tmp = Path(tempfile.mkdtemp(prefix=".tmp-tables-", dir=outdir))
+    files = {}
+    try:
+        files["benchmark"] = tables.write_benchmark(
+            tmp / tables.BENCHMARK_FILE, benchmark, provenance=provenance
+        )
+        files["gas_table"] = tables.write_gas_table(
+            tmp / tables.GAS_TABLE_FILE,
+            t=t_rel[after],
+            M_pl=m0 * s[after],
+            R_pl=r_pl[after],
+            S=s[after],
+            provenance=provenance,
+        )
+        files["retention"] = tables.write_retention(
+            tmp / tables.RETENTION_FILE,
+            t=np.repeat(t_rel, m_ret),
+            f=np.tile(options.fractions, n),
+            r=np.tile(radii, n),
+            F_ret=f_ret.ravel(),
+            F_ret_fit=f_fit.ravel(),
+            F_ret_model=f_model.ravel(),
+            provenance=provenance,
+        )
+        files["births"] = tables.write_births(
+            tmp / tables.BIRTHS_FILE,
+            id=rec.id,
+            t_birth=rec.t_birth - t0,
+            t_first=rec.t_first - t0,
+            mass=rec.mass,
+            position=rec.position,
+            velocity=rec.velocity,
+            provenance=provenance,
+        )
+        files["profiles"] = tables.write_profiles(
+            tmp / tables.PROFILES_FILE, profiles, percentiles=PERCENTILES, provenance=provenance
+        )
+        for name, path in list(files.items()):
+            dest = outdir / path.name
+            os.replace(path, dest)
+            files[name] = dest
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+    gas_table = {"t": t_rel[after], "M_pl": m0 * s[after], "R_pl": r_pl[after], "S": s[after]}
+    return ExtractionResult(
+        benchmark=benchmark,
+        gas_table=gas_table,
+        files=files,
+        model=model,
+        reads=reads,
+        extra={"radii": radii, "f_ret": f_ret, "cal": cal},
+    )

@@ -1,0 +1,408 @@
+"""The extraction tables: ECSV and HDF5 writers and readers, with provenance (SPEC 1.6).
+
+Files written by ``dcaf-extract run`` (all in one output directory):
+
+``benchmark.ecsv``
+    One row: F_ret_max, t_ge, t_exp, tau_col, t_ff, M_star, SFE, R_pl0, M0,
+    R_pl_star, sigma0, kappa_sigma, eta_r, eta_sigma, N_star, and a few more
+    (see :data:`BENCHMARK_UNITS`). Times in Myr since t0.
+``gas_table.ecsv``
+    t (Myr since t0), M_pl (Msun), R_pl (pc), S, one row per snapshot at or after t0.
+``retention.ecsv``
+    One row per snapshot and shell: t, f, r, F_ret (measured), F_ret_fit (from
+    the per-snapshot Plummer fits), F_ret_model (the fitted two-phase model).
+``births.ecsv``
+    id, t_birth (Myr since t0), t_first, mass, x, y, z (pc about the analysis
+    centre), vx, vy, vz (km/s).
+``profiles.h5``
+    ``/snapshots/NNNNNN`` groups of per-shell profiles (:func:`write_profiles`).
+
+Every ECSV carries units in its header and ``meta["provenance"]``; the HDF5
+file carries the same provenance as a JSON string attribute. Each file is
+written to a temporary file in the same directory and renamed into place.
+"""
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "BENCHMARK_FILE",
+    "GAS_TABLE_FILE",
+    "RETENTION_FILE",
+    "BIRTHS_FILE",
+    "PROFILES_FILE",
+    "BENCHMARK_UNITS",
+    "GAS_TABLE_UNITS",
+    "RETENTION_UNITS",
+    "BIRTHS_UNITS",
+    "make_provenance",
+    "write_benchmark",
+    "write_gas_table",
+    "write_retention",
+    "write_births",
+    "write_profiles",
+    "read_benchmark",
+    "read_gas_table",
+    "read_retention",
+    "read_births",
+    "read_profiles",
+    "read_provenance",
+]
+
+BENCHMARK_FILE = "benchmark.ecsv"
+GAS_TABLE_FILE = "gas_table.ecsv"
+RETENTION_FILE = "retention.ecsv"
+BIRTHS_FILE = "births.ecsv"
+PROFILES_FILE = "profiles.h5"
+
+#: benchmark.ecsv columns and their units ("" = dimensionless). The first
+#: fifteen are the contract with dcaf_sim; the rest are context.
+BENCHMARK_UNITS = {
+    "F_ret_max": "",
+    "t_ge": "Myr",
+    "t_exp": "Myr",
+    "tau_col": "Myr",
+    "t_ff": "Myr",
+    "M_star": "solMass",
+    "SFE": "",
+    "R_pl0": "pc",
+    "M0": "solMass",
+    "R_pl_star": "pc",
+    "sigma0": "km / s",
+    "kappa_sigma": "",
+    "eta_r": "",
+    "eta_sigma": "",
+    "N_star": "",
+    "R_pl_ge": "pc",
+    "f_cal": "",
+    "t0_sim": "Myr",
+    "region_radius": "pc",
+    "M_gas_region_t0": "solMass",
+    "M_gas_total_t0": "solMass",
+    "t_exp_residual": "",
+}
+_BENCHMARK_REQUIRED = tuple(list(BENCHMARK_UNITS)[:15])
+GAS_TABLE_UNITS = {"t": "Myr", "M_pl": "solMass", "R_pl": "pc", "S": ""}
+RETENTION_UNITS = {
+    "t": "Myr",
+    "f": "",
+    "r": "pc",
+    "F_ret": "",
+    "F_ret_fit": "",
+    "F_ret_model": "",
+}
+BIRTHS_UNITS = {
+    "id": "",
+    "t_birth": "Myr",
+    "t_first": "Myr",
+    "mass": "solMass",
+    "x": "pc",
+    "y": "pc",
+    "z": "pc",
+    "vx": "km / s",
+    "vy": "km / s",
+    "vz": "km / s",
+}
+
+_DESCRIPTIONS = {
+    "t": "time since t0 (first snapshot with a star)",
+    "t_birth": "birth time since t0 (formation time if recorded, else first appearance)",
+    "t_first": "time since t0 of the first snapshot holding the star",
+}
+
+
+def _plain(value):
+    """Turn numpy scalars/arrays and paths into YAML/JSON-friendly Python values."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def make_provenance(*, inputs, options, extra=None):
+    """The provenance record stored in every output file.
+
+    Parameters
+    ----------
+    inputs : list of dict
+        ``series.file_info()``: path, size (bytes), mtime (s since the epoch) per file.
+    options : dict
+        Every option that affects the results.
+    extra : dict, optional
+        Anything else worth recording (code, directory, t0...).
+    """
+    from . import __version__
+
+    rec = {
+        "software": "dcaf_extract",
+        "version": __version__,
+        "inputs": _plain(list(inputs)),
+        "options": _plain(dict(options)),
+    }
+    if extra:
+        rec.update(_plain(dict(extra)))
+    return rec
+
+
+def _atomic_path(path):
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    return Path(tmp)
+
+
+def _write_table(path, columns, units, provenance, *, description=None):
+    from astropy.table import Table
+
+    table = Table()
+    for name, values in columns.items():
+        unit = units.get(name) or None
+        table[name] = np.asarray(values)
+        if unit:
+            table[name].unit = unit
+        if name in _DESCRIPTIONS:
+            table[name].description = _DESCRIPTIONS[name]
+    table.meta["provenance"] = provenance
+    if description:
+        table.meta["description"] = description
+    path = Path(path)
+    tmp = _atomic_path(path)
+    try:
+        table.write(tmp, format="ascii.ecsv", overwrite=True)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_benchmark(path, values, *, provenance):
+    """Write ``benchmark.ecsv`` (one row) from a dict with at least the 15 contract keys."""
+    missing = [k for k in _BENCHMARK_REQUIRED if k not in values]
+    if missing:
+        raise ValueError(f"{path}: benchmark values missing {missing}")
+    cols = {k: [values[k]] for k in BENCHMARK_UNITS if k in values}
+    cols["N_star"] = [int(values["N_star"])]
+    return _write_table(
+        path,
+        cols,
+        BENCHMARK_UNITS,
+        provenance,
+        description="D-CAF benchmark parameters (times since t0)",
+    )
+
+
+def write_gas_table(path, *, t, M_pl, R_pl, S, provenance):
+    """Write ``gas_table.ecsv``: t (Myr since t0), M_pl (Msun), R_pl (pc), S."""
+    cols = {"t": t, "M_pl": M_pl, "R_pl": R_pl, "S": S}
+    return _write_table(
+        path,
+        cols,
+        GAS_TABLE_UNITS,
+        provenance,
+        description="per-snapshot Plummer fit of the gas (SPEC 1.3)",
+    )
+
+
+def write_retention(path, *, t, f, r, F_ret, F_ret_fit, F_ret_model, provenance):
+    """Write ``retention.ecsv``: one row per snapshot and shell (flattened arrays)."""
+    cols = {
+        "t": t,
+        "f": f,
+        "r": r,
+        "F_ret": F_ret,
+        "F_ret_fit": F_ret_fit,
+        "F_ret_model": F_ret_model,
+    }
+    return _write_table(
+        path,
+        cols,
+        RETENTION_UNITS,
+        provenance,
+        description="gas retention inside the fixed t0 Lagrangian radii",
+    )
+
+
+def write_births(path, *, id, t_birth, t_first, mass, position, velocity, provenance):
+    """Write ``births.ecsv`` (positions about the analysis centre)."""
+    position = np.asarray(position, dtype=float).reshape(-1, 3)
+    velocity = np.asarray(velocity, dtype=float).reshape(-1, 3)
+    cols = {
+        "id": np.asarray(id, dtype=np.int64),
+        "t_birth": t_birth,
+        "t_first": t_first,
+        "mass": mass,
+        "x": position[:, 0],
+        "y": position[:, 1],
+        "z": position[:, 2],
+        "vx": velocity[:, 0],
+        "vy": velocity[:, 1],
+        "vz": velocity[:, 2],
+    }
+    return _write_table(
+        path,
+        cols,
+        BIRTHS_UNITS,
+        provenance,
+        description="stellar birth records (first appearance)",
+    )
+
+
+#: Units of the profiles.h5 datasets.
+PROFILE_UNITS = {
+    "edges": "pc",
+    "rms_radius": "pc",
+    "count": "",
+    "shell_mass": "solMass",
+    "mean_density": "solMass / pc3",
+    "density_percentiles": "solMass / pc3",
+    "potential_mean": "km2 / s2",
+    "potential_percentiles": "km2 / s2",
+    "stellar_mass": "solMass",
+    "stellar_count": "",
+    "stellar_density": "solMass / pc3",
+    "plummer_density": "solMass / pc3",
+    "plummer_potential": "km2 / s2",
+}
+
+
+def write_profiles(path, snapshots, *, percentiles, provenance):
+    """Write ``profiles.h5``.
+
+    Parameters
+    ----------
+    path : path-like
+    snapshots : list of dict
+        Per snapshot: scalar attributes (``time`` Myr since t0, ``time_sim``,
+        ``M_pl``, ``R_pl``, ``potential_offset``, ``potential_rms``, ``path``) and
+        arrays named as in :data:`PROFILE_UNITS`.
+    percentiles : sequence of float
+        The percentiles (in %) along axis 0 of the ``*_percentiles`` datasets.
+    provenance : dict
+    """
+    import h5py
+
+    path = Path(path)
+    tmp = _atomic_path(path)
+    try:
+        with h5py.File(tmp, "w") as h5:
+            h5.attrs["format"] = "dcaf-profiles"
+            h5.attrs["format_version"] = 1
+            h5.attrs["provenance"] = json.dumps(provenance)
+            h5.attrs["percentiles"] = np.asarray(percentiles, dtype=float)
+            h5.attrs["units"] = json.dumps(PROFILE_UNITS)
+            grp = h5.create_group("snapshots")
+            for i, snap in enumerate(snapshots):
+                g = grp.create_group(f"{i:06d}")
+                for key, value in snap.items():
+                    if isinstance(value, np.ndarray):
+                        ds = g.create_dataset(key, data=value)
+                        if PROFILE_UNITS.get(key):
+                            ds.attrs["unit"] = PROFILE_UNITS[key]
+                    else:
+                        g.attrs[key] = _plain(value)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _resolve(path, default_name):
+    path = Path(path)
+    if path.is_dir():
+        path = path / default_name
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such table")
+    return path
+
+
+def _read_table(path, default_name, required):
+    from astropy.table import Table
+
+    path = _resolve(path, default_name)
+    try:
+        table = Table.read(path, format="ascii.ecsv")
+    except Exception as exc:  # astropy raises several types for a malformed file
+        raise ValueError(f"{path}: not a readable ECSV table ({exc})") from exc
+    for name in required:
+        if name not in table.colnames:
+            raise ValueError(f"{path}: missing column {name!r}")
+    return path, table
+
+
+def read_benchmark(path):
+    """Read ``benchmark.ecsv`` (the file or its directory) -> dict of plain floats.
+
+    Raises ValueError naming the file and the missing column.
+    """
+    path, table = _read_table(path, BENCHMARK_FILE, _BENCHMARK_REQUIRED)
+    if len(table) != 1:
+        raise ValueError(f"{path}: expected one row, found {len(table)}")
+    return {name: float(table[name][0]) for name in table.colnames}
+
+
+def read_gas_table(path):
+    """Read ``gas_table.ecsv`` -> dict: ``t`` (Myr since t0), ``M_pl`` (Msun), ``R_pl`` (pc)."""
+    _, table = _read_table(path, GAS_TABLE_FILE, ("t", "M_pl", "R_pl"))
+    return {name: np.asarray(table[name], dtype=float) for name in table.colnames}
+
+
+def read_retention(path):
+    """Read ``retention.ecsv`` -> dict of arrays (one entry per snapshot and shell)."""
+    _, table = _read_table(path, RETENTION_FILE, tuple(RETENTION_UNITS))
+    return {name: np.asarray(table[name], dtype=float) for name in table.colnames}
+
+
+def read_births(path):
+    """Read ``births.ecsv`` -> dict of arrays: id (int64), t_birth, mass, x, y, z, vx, vy, vz."""
+    required = ("id", "t_birth", "mass", "x", "y", "z", "vx", "vy", "vz")
+    _, table = _read_table(path, BIRTHS_FILE, required)
+    out = {name: np.asarray(table[name], dtype=float) for name in table.colnames}
+    out["id"] = np.asarray(table["id"], dtype=np.int64)
+    return out
+
+
+def read_profiles(path):
+    """Read ``profiles.h5`` -> list of per-snapshot dicts (arrays and scalar attributes)."""
+    import h5py
+
+    path = _resolve(path, PROFILES_FILE)
+    with h5py.File(path, "r") as h5:
+        if h5.attrs.get("format") != "dcaf-profiles":
+            raise ValueError(f"{path}: not a D-CAF profiles file")
+        out = []
+        for name in sorted(h5["snapshots"]):
+            g = h5["snapshots"][name]
+            d = {k: g[k][()] for k in g}
+            d.update({k: g.attrs[k] for k in g.attrs})
+            out.append(d)
+    return out
+
+
+def read_provenance(path):
+    """The provenance dict of any output file (ECSV meta or the HDF5 attribute)."""
+    path = Path(path)
+    if path.suffix == ".h5":
+        import h5py
+
+        with h5py.File(path, "r") as h5:
+            return json.loads(h5.attrs["provenance"])
+    from astropy.table import Table
+
+    return dict(Table.read(path, format="ascii.ecsv").meta["provenance"])

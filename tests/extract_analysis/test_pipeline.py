@@ -1,0 +1,132 @@
+"""The series-level extraction on an in-memory-format series with known parameters."""
+
+import numpy as np
+import pytest
+
+from dcaf_extract import tables
+from dcaf_extract.gasmodel import TwoPhaseGasModel
+from dcaf_extract.pipeline import run_extraction
+
+from .memseries import NpzSeries, write_npz_series
+
+T0, DT = 0.5, 0.2
+TRUE = TwoPhaseGasModel(M0=4000.0, R_pl0=1.5, t_ge=T0 + 2.0, F_ret_max=2.5, t_exp=1.2, t0=T0)
+TIMES = T0 + DT * np.arange(-1, 24)  # t_ge is a snapshot time; 25 snapshots
+STARS = {"eta_r": 0.5, "eta_sigma": 0.3, "kappa_sigma": 1.8, "m_star": 1000.0}
+
+
+@pytest.fixture(scope="module")
+def npz_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("npz")
+    truth = write_npz_series(d, TRUE, TIMES, n_gas=50_000, n_stars=2500, seed=7, **STARS)
+    return d, truth
+
+
+@pytest.fixture(scope="module")
+def extracted(npz_dir, tmp_path_factory):
+    series = NpzSeries(npz_dir[0])
+    out = tmp_path_factory.mktemp("out")
+    res = run_extraction(series, out)
+    return series, out, res
+
+
+def test_accuracy(extracted):
+    _series, _out, res = extracted
+    b = res.benchmark
+    t_rel = TIMES[1:] - T0
+    np.testing.assert_allclose(res.gas_table["t"], t_rel, atol=1e-12)
+    truth = TRUE.scale_radius(TIMES[1:])
+    ok = truth < 3 * TRUE.R_pl0  # see gasfit: beyond, R_pl and S are degenerate
+    assert ok.sum() >= 18
+    np.testing.assert_allclose(res.gas_table["R_pl"][ok], truth[ok], rtol=0.02)
+    assert b["R_pl0"] == pytest.approx(TRUE.R_pl0, rel=0.02)
+    assert b["M0"] == pytest.approx(TRUE.M0, rel=0.02)
+    assert b["F_ret_max"] == pytest.approx(TRUE.F_ret_max, rel=0.03)
+    assert abs(b["t_ge"] - (TRUE.t_ge - T0)) <= DT
+    assert b["t_exp"] == pytest.approx(TRUE.t_exp, rel=0.10)
+    assert b["tau_col"] == pytest.approx(TRUE.tau_col, rel=0.10)
+    assert b["eta_r"] == pytest.approx(STARS["eta_r"], rel=0.05)
+    assert b["eta_sigma"] == pytest.approx(STARS["eta_sigma"], rel=0.05)
+    assert b["kappa_sigma"] == pytest.approx(STARS["kappa_sigma"], abs=0.15)
+    assert b["M_star"] == pytest.approx(STARS["m_star"], rel=1e-12)
+    assert b["N_star"] == 2500
+    assert b["t0_sim"] == T0
+    # each snapshot was read once: the onset read is reused, the region pass reads stars
+    assert res.reads == 2 * len(TIMES)
+
+
+def test_tables_round_trip(extracted):
+    _series, out, res = extracted
+    b = tables.read_benchmark(out)
+    for k in ("F_ret_max", "t_ge", "M0", "eta_r", "N_star"):
+        assert b[k] == pytest.approx(res.benchmark[k], rel=1e-15)
+    g = tables.read_gas_table(out / "gas_table.ecsv")
+    np.testing.assert_array_equal(g["R_pl"], res.gas_table["R_pl"])
+    births = tables.read_births(out)
+    assert births["id"].dtype == np.int64 and len(births["id"]) == 2500
+    assert np.sum(births["mass"]) == pytest.approx(1000.0, rel=1e-12)
+    ret = tables.read_retention(out)
+    assert len(ret["t"]) == len(TIMES) * 6
+    prov = tables.read_provenance(out / "benchmark.ecsv")
+    assert prov["options"]["n_shells"] == 20
+    assert len(prov["inputs"]) == len(TIMES) and prov["inputs"][0]["size"] > 0
+    assert tables.read_provenance(out / "profiles.h5")["version"] == prov["version"]
+    profiles = tables.read_profiles(out)
+    assert len(profiles) == len(TIMES)
+    p0 = profiles[1]  # t0
+    # the stored potential is the analytic one shifted by -1.5 (km/s)^2
+    assert p0["potential_offset"] == pytest.approx(-1.5, abs=0.02 * abs(p0["potential_mean"][0]))
+    dense = p0["count"] >= 1000  # Poisson noise <= 3%
+    assert dense.sum() >= 3
+    np.testing.assert_allclose(p0["mean_density"][dense], p0["plummer_density"][dense], rtol=0.1)
+    assert np.all(p0["density_percentiles"][0] <= p0["density_percentiles"][-1])
+
+
+def test_resume_gives_identical_tables(extracted, npz_dir, tmp_path):
+    _series, out, res = extracted
+    names = ("benchmark.ecsv", "gas_table.ecsv", "births.ecsv", "retention.ecsv")
+    before = {name: (out / name).read_bytes() for name in names}
+    again = run_extraction(NpzSeries(npz_dir[0]), out)
+    assert again.reads == 0  # everything from the cache
+    for name in names:
+        assert (out / name).read_bytes() == before[name]
+    assert again.benchmark == res.benchmark
+    # an interrupted run: half the cache is gone; the rerun recomputes it and agrees
+    cached = sorted((out / ".cache").glob("gas-*.npz"))
+    for p in cached[::2]:
+        p.unlink()
+    third = run_extraction(NpzSeries(npz_dir[0]), out)
+    assert third.reads == len(cached[::2])
+    for name in names:
+        assert (out / name).read_bytes() == before[name]
+
+
+def test_parallel_equals_serial(extracted, npz_dir, tmp_path):
+    import cloudpickle
+
+    from . import memseries
+
+    # worker processes cannot import this test package: ship the test series class by value
+    cloudpickle.register_pickle_by_value(memseries)
+    _series, out, res = extracted
+    par = run_extraction(NpzSeries(npz_dir[0]), tmp_path / "par", workers=2)
+    assert par.benchmark == res.benchmark
+    for name in ("benchmark.ecsv", "gas_table.ecsv", "births.ecsv", "retention.ecsv"):
+        assert (tmp_path / "par" / name).read_bytes() == (out / name).read_bytes()
+
+
+def test_no_partial_output_on_error(npz_dir, tmp_path):
+    series = NpzSeries(npz_dir[0])
+    series.t0_index = len(series) - 1  # no snapshot after the "peak": t_exp undefined
+    with pytest.raises(ValueError, match="after the retention peak"):
+        run_extraction(series, tmp_path / "bad")
+    leftovers = [p.name for p in (tmp_path / "bad").iterdir() if p.name != ".cache"]
+    assert leftovers == []
+
+
+def test_missing_column_named(tmp_path):
+    (tmp_path / "gas_table.ecsv").write_text(
+        "# %ECSV 1.0\n# ---\n# datatype:\n# - {name: t, datatype: float64}\nt\n1.0\n"
+    )
+    with pytest.raises(ValueError, match=r"gas_table.ecsv: missing column 'M_pl'"):
+        tables.read_gas_table(tmp_path)
