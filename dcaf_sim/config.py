@@ -78,6 +78,7 @@ __all__ = [
     "RunSettings",
     "RunConfig",
     "load_config",
+    "config_from_extract",
     "GAS_MODELS",
 ]
 
@@ -425,11 +426,13 @@ def _parse_stars(t, base_dir, gas):
     if births is not None:
         if start != "gradual":
             raise t.err("births", "is only used with start = 'gradual'")
-        for key in ("mass_total", "n_stars", "t_form_end"):
-            if t.has(key) and not (key == "mass_total" and imf == "equal"):
-                raise t.err(key, "cannot be combined with births (the table fixes the stars)")
-        if t.has("t_form_start"):
-            raise t.err("t_form_start", "cannot be combined with births")
+        for key in ("mass_total", "n_stars", "imf", "t_form_start", "t_form_end"):
+            if t.has(key):
+                raise t.err(
+                    key,
+                    "cannot be combined with births (the table fixes the stars; "
+                    "births_masses chooses their masses)",
+                )
     else:
         for key in ("births_masses", "births_phase_space"):
             if t.has(key):
@@ -511,3 +514,74 @@ def _parse_run(t):
         dt_soft=dt_soft,
         channel=t.choice("channel", ("sockets", "mpi")),
     )
+
+
+def config_from_extract(
+    outdir,
+    *,
+    gas="parameterized",
+    seed=0,
+    t_end=25.0,
+    dt_output=0.25,
+    integrator="ph4",
+    births=True,
+):
+    """The benchmark model of a ``dcaf-extract run`` OUTDIR as a :class:`RunConfig`.
+
+    Reads ``benchmark.ecsv`` (and ``gas_table.ecsv``, ``births.ecsv``) with
+    :mod:`dcaf_extract.tables`. Gas: "parameterized" (M0, R_pl0, t_ge, t_exp,
+    F_ret_max, f_cal of the table) or "tabulated" (the gas table, t_ge for the
+    model). Stars: gradual formation with the table's eta_r, eta_sigma,
+    kappa_sigma; with ``births`` and a births.ecsv the birth times and masses
+    of the table (positions and velocities sampled from the SPEC 2.2 model),
+    otherwise M_star at a constant rate between 0 and t_ge.
+
+    Parameters
+    ----------
+    outdir : path-like
+        The extraction output directory.
+    gas : {"parameterized", "tabulated"}
+    seed : int
+    t_end, dt_output : float
+        Myr (dt_output a power of two, t_end a multiple of it).
+    integrator : {"ph4", "petar"}
+    births : bool
+        Use births.ecsv when present.
+    """
+    from dcaf_extract.tables import read_benchmark
+
+    outdir = Path(outdir)
+    if not outdir.is_dir():
+        raise ValueError(f"extraction directory {outdir} does not exist")
+    bench = read_benchmark(outdir)
+    if gas == "parameterized":
+        gas_table = {"model": "parameterized"}
+        for key in ("M0", "R_pl0", "t_ge", "t_exp", "F_ret_max", "f_cal"):
+            if key in bench:
+                gas_table[key] = bench[key]
+    elif gas == "tabulated":
+        table = outdir / "gas_table.ecsv"
+        if not table.exists():
+            raise ValueError(f"--gas tabulated needs {table}, which does not exist")
+        gas_table = {"model": "tabulated", "table": str(table.resolve()), "t_ge": bench["t_ge"]}
+    else:
+        raise ValueError(f"gas must be 'parameterized' or 'tabulated', got {gas!r}")
+    if "t_ff" in bench and bench["t_ff"] > 0:
+        gas_table["t_ff"] = bench["t_ff"]
+    stars = {k: bench[k] for k in ("eta_r", "eta_sigma", "kappa_sigma")}
+    births_file = outdir / "births.ecsv"
+    if births and births_file.exists():
+        stars["births"] = str(births_file.resolve())
+    else:
+        stars["mass_total"] = bench["M_star"]
+    extra = ("SFE", "tau_col", "sigma0", "R_pl_star", "N_star")
+    model = {k: bench[k] for k in extra if k in bench}
+    model["source"] = str(outdir.resolve())
+    d = {
+        "name": outdir.resolve().name,
+        "gas": gas_table,
+        "stars": stars,
+        "run": {"t_end": t_end, "dt_output": dt_output, "seed": seed, "integrator": integrator},
+        "model": model,
+    }
+    return RunConfig.from_dict(d, base_dir=outdir, source=f"--from-extract {outdir}")

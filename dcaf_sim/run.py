@@ -85,51 +85,12 @@ class RunInterrupted(Exception):
 # -- building blocks from the config --------------------------------------------------
 
 
-def _read_table(path, columns, what):
-    """Read an extraction ECSV as dict of float arrays in D-CAF units."""
-    try:  # the extraction helper's readers, when present
-        from dcaf_extract import tables
-    except ImportError:  # pragma: no cover - TODO: drop once dcaf_extract.tables exists
-        tables = None
-    reader = getattr(tables, {"gas": "read_gas_table", "births": "read_births"}[what], None)
-    if reader is not None:
-        return reader(path)
-    # TODO: switch to dcaf_extract.tables.read_gas_table / read_births when they land
-    from astropy import units as u
-    from astropy.table import Table
-
-    try:
-        table = Table.read(path, format="ascii.ecsv")
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"cannot read {what} table {path}: {exc}") from None
-    out = {}
-    for name, unit in columns.items():
-        if name not in table.colnames:
-            if name == "id" and what == "births":
-                continue
-            raise ValueError(f"{what} table {path} lacks column {name}")
-        col = table[name]
-        if unit is not None and getattr(col, "unit", None) is not None:
-            out[name] = np.asarray(col.quantity.to_value(u.Unit(unit)), dtype=float)
-        else:
-            out[name] = np.asarray(col, dtype=np.int64 if name == "id" else float)
-    return out
-
-
-_GAS_COLUMNS = {"t": "Myr", "M_pl": "solMass", "R_pl": "pc"}
-_BIRTH_COLUMNS = {
-    "id": None,
-    "t_birth": "Myr",
-    "mass": "solMass",
-    **{c: "pc" for c in ("x", "y", "z")},
-    **{c: "km/s" for c in ("vx", "vy", "vz")},
-}
-
-
 def make_background(gas):
     """The background of a ``[gas]`` config (:class:`dcaf_sim.config.GasConfig`)."""
     if gas.model == "tabulated":
-        return TabulatedPlummer.from_gas_table(_read_table(gas.table, _GAS_COLUMNS, "gas"))
+        from dcaf_extract.tables import read_gas_table
+
+        return TabulatedPlummer.from_gas_table(read_gas_table(gas.table))
     return background_from_dict(gas.background_dict())
 
 
@@ -156,7 +117,9 @@ def make_birth_plan(config, background):
         "gas_scale_radius0": gas_radius0,
     }
     if s.births is not None:
-        births = _read_table(s.births, _BIRTH_COLUMNS, "births")
+        from dcaf_extract.tables import read_births
+
+        births = read_births(s.births)
         return formation.gradual_from_births(
             births, masses=s.births_masses, phase_space=s.births_phase_space, rng=rng, **phase
         )

@@ -12,15 +12,18 @@ Settings (FACTS.md, "Bridge costs"):
 - ``epsilon_squared = softening**2`` (default softening 0.005 pc);
 - ``force_sync = 1``: evolve_model ends with every particle at the requested
   time, so Bridge kicks and outputs see synchronised positions;
-- ``timestep_parameter`` (ph4's eta, default 0.14) unchanged unless given.
+- ``timestep_parameter`` (ph4's eta) set explicitly, default 0.14 (ph4's own
+  default, which its parameter reports as 0 until the first commit).
 """
 
 from .base import Integrator
 
-__all__ = ["Ph4Integrator", "DEFAULT_INITIAL_TIMESTEP_FAC"]
+__all__ = ["Ph4Integrator", "DEFAULT_INITIAL_TIMESTEP_FAC", "DEFAULT_TIMESTEP_PARAMETER"]
 
 #: FACTS.md: 0.25 instead of ph4's 1/16 (cheaper recommits, energy error ~1e-7)
 DEFAULT_INITIAL_TIMESTEP_FAC = 0.25
+#: ph4's default accuracy parameter eta
+DEFAULT_TIMESTEP_PARAMETER = 0.14
 
 
 class Ph4Integrator(Integrator):
@@ -32,8 +35,8 @@ class Ph4Integrator(Integrator):
         See :class:`~dcaf_sim.integrators.base.Integrator`.
     initial_timestep_fac : float
         ph4's timestep fraction after a (re)commit (default 0.25).
-    timestep_parameter : float, optional
-        ph4's accuracy parameter eta (default: ph4's own, 0.14).
+    timestep_parameter : float
+        ph4's accuracy parameter eta (default 0.14, ph4's own).
     """
 
     name = "ph4"
@@ -46,16 +49,16 @@ class Ph4Integrator(Integrator):
         time_origin=0.0,
         channel_type=None,
         initial_timestep_fac=DEFAULT_INITIAL_TIMESTEP_FAC,
-        timestep_parameter=None,
+        timestep_parameter=DEFAULT_TIMESTEP_PARAMETER,
     ):
         if not initial_timestep_fac > 0:
             raise ValueError(
                 f"initial_timestep_fac must be positive, got {initial_timestep_fac!r}"
             )
-        if timestep_parameter is not None and not timestep_parameter > 0:
+        if not timestep_parameter > 0:
             raise ValueError(f"timestep_parameter must be positive, got {timestep_parameter!r}")
         self.initial_timestep_fac = float(initial_timestep_fac)
-        self.timestep_parameter = timestep_parameter
+        self.timestep_parameter = float(timestep_parameter)
         super().__init__(
             mass_scale=mass_scale,
             softening=softening,
@@ -72,9 +75,7 @@ class Ph4Integrator(Integrator):
             code.parameters.initial_timestep_fac = self.initial_timestep_fac
             code.parameters.epsilon_squared = (self.softening | units.parsec) ** 2
             code.parameters.force_sync = 1
-            if self.timestep_parameter is not None:
-                code.parameters.timestep_parameter = float(self.timestep_parameter)
-            self._eta = float(code.parameters.timestep_parameter)
+            code.parameters.timestep_parameter = self.timestep_parameter
         except BaseException:
             code.stop()
             raise
@@ -88,7 +89,7 @@ class Ph4Integrator(Integrator):
             "converter_time_myr": 1.0,
             "softening_pc": self.softening,
             "initial_timestep_fac": self.initial_timestep_fac,
-            "timestep_parameter": self._eta,
+            "timestep_parameter": self.timestep_parameter,
             "force_sync": 1,
             "channel_type": self.channel_type,
         }
