@@ -424,6 +424,7 @@ def write_torch_snapshot(
     stellar_potential=False,
     softening_pc=0.01,
     outside="error",
+    domain_lo_pc=None,
 ):
     """Write one TORCH output (FLASH 4 HDF5 + AMUSE star file) for a Plummer gas sphere.
 
@@ -438,7 +439,7 @@ def write_torch_snapshot(
     gas_mass, gas_scale_radius : float
         Plummer mass (Msun) and scale radius (pc) of the gas; gas_mass may be 0.
     center_pc : (3,) float
-        Centre of the domain and of the gas sphere, pc.
+        Centre of the gas sphere (and, by default, of the domain), pc.
     box_size_pc : float
         Edge of the cubic domain, pc.
     stars, sinks : StarData
@@ -472,6 +473,8 @@ def write_torch_snapshot(
     outside : {"error", "drop"}
         What to do with particles outside the domain (FLASH cannot hold them): raise, or
         leave them out of the FLASH files (they stay in the AMUSE file).
+    domain_lo_pc : (3,) float or None
+        Lower corner of the domain, pc; None = ``center_pc - box_size_pc / 2``.
 
     Returns
     -------
@@ -506,8 +509,11 @@ def write_torch_snapshot(
     if double is None:
         double = kind == "chk"
     center = np.asarray(center_pc, float).reshape(3)
-    domain_lo = center - 0.5 * box_size_pc
-    domain_hi = center + 0.5 * box_size_pc
+    if domain_lo_pc is None:
+        domain_lo = center - 0.5 * box_size_pc
+    else:
+        domain_lo = np.asarray(domain_lo_pc, float).reshape(3)
+    domain_hi = domain_lo + box_size_pc
     directory.mkdir(parents=True, exist_ok=True)
     stem = f"{basename}_hdf5_{'plt_cnt' if kind == 'plt' else 'chk'}_{int(index):04d}"
     grid_path = directory / stem

@@ -327,3 +327,34 @@ def test_larger_grid(tmp_path):
     inscribed = plummer.enclosed_mass(8.0, GAS_MASS, SCALE)  # sphere inside the cube
     circumscribed = plummer.enclosed_mass(8.0 * np.sqrt(3.0), GAS_MASS, SCALE)
     assert inscribed < leaf < circumscribed
+
+
+def test_gas_off_the_domain_centre(tmp_path):
+    gas_center = np.array([3.0, 4.0, 5.0])
+    paths = write_torch_snapshot(
+        tmp_path,
+        3,
+        time_myr=0.5,
+        gas_mass=GAS_MASS,
+        gas_scale_radius=SCALE,
+        center_pc=gas_center,
+        box_size_pc=BOX,
+        domain_lo_pc=np.zeros(3),
+        stars=StarData.empty(),
+        max_level=3,
+        base_blocks=1,
+        cells_per_scale=4.0,
+    )
+    snap = tf.read_snapshot(paths[0])
+    np.testing.assert_allclose(snap.center, np.full(3, BOX / 2), rtol=1e-15)
+    assert snap.gas.position.min() > 0 and snap.gas.position.max() < BOX
+    r = np.linalg.norm(snap.gas.position - gas_center, axis=1)
+    np.testing.assert_allclose(
+        snap.gas.potential, plummer.potential(r, GAS_MASS, SCALE), rtol=1e-6
+    )
+    # the densest cells sit at the gas centre, at the finest level
+    k = np.argmax(snap.gas.density)
+    assert np.all(np.abs(snap.gas.position[k] - gas_center) <= snap.gas.smoothing_length[k])
+    assert snap.gas.smoothing_length[k] == snap.gas.smoothing_length.min()
+    snap2 = tf.read_snapshot(paths[0], center=gas_center)
+    np.testing.assert_array_equal(snap2.center, gas_center)
