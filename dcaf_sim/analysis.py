@@ -248,6 +248,9 @@ def analyze_run(run, *, drdt_window=None, los=2, k=6, t_stop=25.0):
         r_pl_star = eta_r * r0
     v["R_pl_star"] = r_pl_star
     v["n_star_pc3"] = measure.n_star(n_final, r_pl_star)
+    # the same with the gas Plummer radius R_pl(0) in place of R_pl,* (the paper's text
+    # leaves which R_pl open; SPEC 2.5 uses R_pl,*): n_star_gas = n_star (eta_r)^3
+    v["n_star_gas_pc3"] = measure.n_star(n_final, r0)
     v["sigma_max_over_sigma_star"] = v["sigma_max_kms"] / v["sigma_star_kms"]
     v["n_max_over_n_star"] = v["n_max_pc3"] / v["n_star_pc3"]
     # --- expansion rate ------------------------------------------------------------

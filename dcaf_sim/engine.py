@@ -77,11 +77,14 @@ def is_complete(path):
 
 def run_realization(config, output_path):
     """Default task function: :func:`dcaf_sim.run.run_model` on ``config`` (a dict)."""
-    import dcaf_sim.amuse_env  # noqa: F401  (OpenMPI root variables in this worker)
+    from dcaf_sim import amuse_env  # OpenMPI root variables in this worker
     from dcaf_sim.config import RunConfig
     from dcaf_sim.run import run_model
 
-    return run_model(RunConfig.from_dict(config), output_path)
+    amuse_env.configure_amuse_environment()
+    path = run_model(RunConfig.from_dict(config), output_path)
+    amuse_env.silence_citation_banner()  # else every worker prints it at exit
+    return path
 
 
 def _default_analyze(path):
@@ -385,10 +388,11 @@ def write_tables(grid, tasks, report, outdir):
 
     outdir = Path(outdir)
     param_keys = [k for k in tasks[0].params if k != "source"] if tasks else []
-    meas_keys = []
+    taken = {"model", "realization", "seed", "status", "path", *param_keys}
+    meas_keys = []  # measurements repeating a model parameter (t_ge, t_ff...) are not repeated
     for m in report.results.values():
         for k, _ in _scalar_items(m):
-            if k not in meas_keys:
+            if k not in meas_keys and k not in taken:
                 meas_keys.append(k)
     rows = []
     for t in tasks:

@@ -138,23 +138,24 @@ PRESETS = {
             "t_ff": [0.5, 1.0, 3.0, 10.0],
         },
     },
-    # Reduced: 4 models (the SFE and t_exp extremes at t_ff = 1 Myr), 2 realizations,
-    # M_* = 150 Msun (~300 stars), to 6 Myr (t_ge + 5 t_ff): the demo and CI smoke test.
+    # Reduced (the demo and CI smoke test): 8 models (SFE, F_ret,max and t_exp/t_ff at their
+    # extremes, t_ff = 1 Myr), 2 realizations, M_* = 200 Msun (~400 stars), to 8 Myr
+    # (t_ge + 7 t_ff): 16 runs, a few minutes on 2 cores (docs/benchmarks.md).
     "paper-demo": {
         "name": "paper-demo",
         "realizations": 2,
         "seed": 0,
         "defaults": {
-            "M_star": 150.0,
+            "M_star": 200.0,
             "t_ge_over_tff": 1.0,
             "eta_sigma": 0.3,
             "eta_r": 0.5,
             "kappa_sigma": 1.8,
-            "t_end": 6.0,
+            "t_end": 8.0,
         },
         "product": {
             "SFE": [0.15, 0.5],
-            "F_ret_max": [2.5],
+            "F_ret_max": [1.5, 4.0],
             "t_exp_over_tff": [0.1, 1.0],
             "t_ff": [1.0],
         },

@@ -178,7 +178,7 @@ def test_dry_run_json_cli(capsys):
 
 def test_demo_preset_is_small():
     g = grid.preset("paper-demo")
-    assert g.n_realizations <= 8
+    assert g.n_realizations <= 16
     assert all(m.params["M_star"] <= 200 for m in g.models)
     assert all(m.params["t_end"] >= m.params["t_ge"] + 2 * m.params["t_ff"] for m in g.models)
 
