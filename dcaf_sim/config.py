@@ -10,7 +10,8 @@ first star's birth), masses Msun, lengths pc.
 
 ``[gas]`` (the background, SPEC 2.1)
     model       "parameterized" | "tabulated" | "static" | "decaying" (required)
-    M0          gas Plummer mass at t0, Msun (> 0; parameterized, static, decaying)
+    M0          gas Plummer mass at t0, Msun (> 0; parameterized, static, decaying;
+                static allows 0: an isolated cluster)
     R_pl0       gas Plummer scale radius at t0, pc (> 0; same models)
     t_ge        start of gas expulsion, Myr (>= 0; parameterized, decaying;
                 optional for the others, where it only ends gradual formation)
@@ -202,6 +203,17 @@ class RunConfig:
         out = {}
         for table in ("gas", "stars", "run"):
             out[table] = {k: v for k, v in asdict(getattr(self, table)).items() if v is not None}
+        # keys that do not apply to this kind of star formation are left out
+        stars = out["stars"]
+        if self.stars.start == "virial":
+            drop = ("eta_r", "eta_sigma", "kappa_sigma", "t_form_start", "births_masses",
+                    "births_phase_space")  # fmt: skip
+        elif self.stars.births is not None:
+            drop = ("imf", "t_form_start")
+        else:
+            drop = ("births_masses", "births_phase_space")
+        for key in drop:
+            stars.pop(key, None)
         if self.name:
             out["name"] = self.name
         if self.model:
@@ -370,7 +382,7 @@ def _parse_gas(t, base_dir):
     for key in _GAS_REQUIRED[model]:
         t.require(key, f"gas model {model!r}")
     values = {
-        "M0": t.number("M0", unit="Msun", minimum=0, strict=True),
+        "M0": t.number("M0", unit="Msun", minimum=0, strict=model != "static"),
         "R_pl0": t.number("R_pl0", unit="pc", minimum=0, strict=True),
         "t_ge": t.number("t_ge", unit="Myr", minimum=0),
         "t_exp": t.number("t_exp", unit="Myr", minimum=0, strict=True),

@@ -1,0 +1,78 @@
+"""The integrator interface on real AMUSE workers (ph4), and PeTar's install hint."""
+
+import numpy as np
+import pytest
+
+from dcaf_sim.integrators import make_integrator
+from dcaf_sim.integrators.petar import PETAR_INSTALL_HINT, PetarMissingError, petar_available
+
+
+def _plummer_like(rng, n=64):
+    x = rng.normal(scale=0.5, size=(n, 3))
+    v = rng.normal(scale=0.5, size=(n, 3))
+    return np.arange(n), np.full(n, 2.0), x - x.mean(0), v - v.mean(0)
+
+
+@pytest.mark.amuse
+def test_ph4_settings_state_and_exact_time(rng):
+    from amuse.units import nbody_system, units
+
+    ids, m, x, v = _plummer_like(rng)
+    with make_integrator("ph4", mass_scale=128.0, softening=0.01, time_origin=2.0) as code:
+        p = code.parameters()
+        assert p["initial_timestep_fac"] == 0.25 and p["converter_time_myr"] == 1.0
+        assert code.code.parameters.initial_timestep_fac == 0.25
+        eps2 = code.code.parameters.epsilon_squared.value_in(units.parsec**2)
+        assert eps2 == pytest.approx(1e-4, rel=1e-12)
+        conv = code.converter
+        assert conv.to_si(1 | nbody_system.time).value_in(units.Myr) == pytest.approx(1.0, 1e-15)
+        code.add_stars(ids, m, x, v)
+        st = code.get_state()
+        np.testing.assert_allclose(st["position"], x, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(st["velocity"], v, rtol=0, atol=1e-14)
+        np.testing.assert_array_equal(st["id"], ids)
+        e0 = code.kinetic_energy() + code.potential_energy()
+        assert code.kinetic_energy() == pytest.approx(0.5 * np.sum(m * np.sum(v * v, 1)), 1e-13)
+        code.evolve(2.375)  # run clock; the code's own clock reads 0.375 Myr
+        # the 1-Myr converter and the exact time view: block times hit 0.375 exactly
+        assert code.code.legacy_interface.get_time()["time"] == 0.375
+        assert code.model_time == 2.375
+        code.bridge_view().evolve_model(0.5 | units.Myr)
+        assert code.code.legacy_interface.get_time()["time"] == 0.5
+        e1 = code.kinetic_energy() + code.potential_energy()
+        assert abs(e1 / e0 - 1) < 1e-5
+        moved = code.get_positions()
+        assert np.abs(moved - x).max() > 1e-3  # it did integrate
+    assert code.code is None  # the context manager stopped the worker
+
+
+def test_unknown_integrator():
+    with pytest.raises(ValueError, match="integrator must be one of"):
+        make_integrator("hermite", mass_scale=1.0, softening=0.0)
+
+
+def test_petar_missing_gives_install_hint():
+    if petar_available():
+        pytest.skip("amuse-petar is installed")
+    with pytest.raises(PetarMissingError, match=r"pip install 'dcaf\[petar\]'"):
+        make_integrator("petar", mass_scale=100.0, softening=0.0)
+    assert "pip install amuse-petar" in PETAR_INSTALL_HINT
+
+
+@pytest.mark.amuse
+@pytest.mark.petar
+def test_petar_runs(rng):
+    if not petar_available():
+        pytest.skip(PETAR_INSTALL_HINT)
+    ids, m, x, v = _plummer_like(rng)
+    with make_integrator(
+        "petar", mass_scale=128.0, softening=0.0, r_bin=0.001, r_out=0.01, dt_soft=2.0**-10
+    ) as code:
+        assert code.parameters()["r_out_pc"] == 0.01
+        code.add_stars(ids[:1], m[:1], x[:1], v[:1])  # one star first: explicit radii
+        code.evolve(2.0**-6)
+        code.add_stars(ids[1:], m[1:], x[1:], v[1:])
+        e0 = code.kinetic_energy() + code.potential_energy()
+        code.evolve(0.25)
+        e1 = code.kinetic_energy() + code.potential_energy()
+        assert abs(e1 / e0 - 1) < 1e-3
