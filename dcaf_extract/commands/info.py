@@ -33,6 +33,9 @@ def add_parser(subparsers, name, help_text):
 def summarise(series, *, progress=False):
     """Per-snapshot counts and masses of a :class:`~dcaf_extract.series.SnapshotSeries`.
 
+    Uses the format's ``read_summary(path)`` (counts and masses from the files' headers
+    and mass columns) where it has one, else reads each snapshot.
+
     Returns
     -------
     dict
@@ -41,14 +44,29 @@ def summarise(series, *, progress=False):
     """
     from tqdm.auto import tqdm
 
+    from ..series import _call
+
     n_gas, n_stars, m_gas, m_star, n_sinks, centers = [], [], [], [], [], []
-    for snap in tqdm(series, total=len(series), desc="info", disable=not progress):
+    quick = getattr(series.module, "read_summary", None)
+    for i in tqdm(range(len(series)), desc="info", disable=not progress):
+        if quick is not None:  # header and mass columns only (no yt)
+            q = _call(quick, series.paths[i], **series.options)
+            n_gas.append(int(q["n_gas"]))
+            n_stars.append(int(q["n_stars"]))
+            m_gas.append(float(q["gas_mass_msun"]))
+            m_star.append(float(q["star_mass_msun"]))
+            n_sinks.append(int(q.get("n_sinks", 0)))
+            centers.append(q.get("center_pc") if series.center is None else series.center.tolist())
+            continue
+        snap = series[i]
         n_gas.append(int(snap.gas.n))
         n_stars.append(int(snap.stars.n))
         m_gas.append(float(np.sum(snap.gas.mass)))
         m_star.append(float(np.sum(snap.stars.mass)))
         n_sinks.append(0 if snap.sinks is None else int(snap.sinks.n))
         centers.append(np.asarray(snap.center, dtype=float).tolist())
+    if not centers:
+        centers.append(None if series.center is None else series.center.tolist())
     first = next((i for i, n in enumerate(n_stars) if n > 0), None)
     return {
         "code": series.code,
@@ -63,7 +81,7 @@ def summarise(series, *, progress=False):
         "gas_mass_msun": m_gas,
         "star_mass_msun": m_star,
         "n_sinks": n_sinks,
-        "center_pc": centers[0] if centers else None,
+        "center_pc": centers[0],
     }
 
 
@@ -77,7 +95,12 @@ def _text(s):
             if s["t0_myr"] is None
             else f"{s['t0_myr']:.6g} Myr (snapshot {s['t0_index']})"
         ),
-        "centre: " + ", ".join(f"{c:.6g}" for c in s["center_pc"]) + " pc",
+        "centre: "
+        + (
+            "domain centre"
+            if s["center_pc"] is None
+            else ", ".join(f"{c:.6g}" for c in s["center_pc"]) + " pc"
+        ),
         f"{'#':>4} {'t [Myr]':>10} {'t-t0':>9} {'N_gas':>10} {'M_gas [Msun]':>13} "
         f"{'N_star':>7} {'M_star [Msun]':>13}  file",
     ]

@@ -49,6 +49,7 @@ __all__ = [
     "read_header",
     "read_n_stars",
     "read_snapshot",
+    "read_summary",
     "read_time_myr",
     "scan",
     "snapshot_files",
@@ -387,6 +388,44 @@ def read_n_stars(path):
     """Number of stars (``PartType5``) in the snapshot, from the Header."""
     _, header, _ = _units_and_header(path)
     return int(_n_total(header)[5])
+
+
+def read_summary(path, *, block=1 << 22):
+    """Counts and total masses of a snapshot without yt (h5py, mass columns only).
+
+    Returns
+    -------
+    dict
+        time_myr, center_pc (domain centre, None without a BoxSize), n_gas, n_stars,
+        gas_mass_msun, star_mass_msun (stellar mass from
+        ``BH_Mass`` where present, else ``Masses``, as :func:`read_snapshot` does).
+    """
+    files = snapshot_files(path)
+    layout = _validate_layout(files)
+    units = GizmoUnits.from_header(read_header(files[0]), path=files[0])
+    m_gas = m_star = 0.0
+    for f_path in files:
+        with _open(f_path) as f:
+            if "PartType0" in f:
+                d = f["PartType0/Masses"]
+                m_gas += sum(
+                    float(np.sum(d[i : i + block], dtype=np.float64))
+                    for i in range(0, d.shape[0], block)
+                )
+            if "PartType5" in f:
+                g = f["PartType5"]
+                m_star += float(
+                    np.sum(g["BH_Mass" if "BH_Mass" in g else "Masses"][...], dtype=np.float64)
+                )
+    box = float(np.ravel(read_header(files[0]).get("BoxSize", 0.0))[0]) * units.length_pc
+    return {
+        "time_myr": read_time_myr(path),
+        "center_pc": [0.5 * box] * 3 if box > 0 else None,
+        "n_gas": layout["n_gas"],
+        "n_stars": layout["n_star"],
+        "gas_mass_msun": m_gas * units.mass_msun,
+        "star_mass_msun": m_star * units.mass_msun,
+    }
 
 
 # ----------------------------------------------------------------------------- reading

@@ -1,0 +1,109 @@
+"""Generic yt datasets through an explicit FieldMap."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from dcaf_extract import plummer
+from dcaf_extract.formats import generic, starforge
+from dcaf_extract.formats.generic import FieldMap
+from dcaf_extract.series import SnapshotSeries
+
+from .conftest import read_cached
+
+
+def _gizmo_map(path):
+    units = starforge.GizmoUnits.from_header(starforge.read_header(path))
+    return FieldMap.gadget_like(
+        star_mass="BH_Mass",
+        star_formation_time="ProtoStellarAge",
+        formation_time_unit="code_time",
+        load_kwargs={"unit_base": units.unit_base},
+    )
+
+
+def test_gizmo_through_field_map_matches_starforge_reader(single):
+    path = single.paths[3]
+    fm = _gizmo_map(path)
+    snap = generic.read_snapshot(path, field_map=fm)
+    ref = read_cached(path)
+    assert snap.code == "yt"
+    assert snap.time == pytest.approx(ref.time, rel=1e-12)
+    for name in ("position", "mass", "density", "potential", "velocity", "smoothing_length"):
+        np.testing.assert_allclose(getattr(snap.gas, name), getattr(ref.gas, name), rtol=1e-12)
+    for name in ("id", "position", "velocity", "mass", "formation_time"):
+        np.testing.assert_allclose(getattr(snap.stars, name), getattr(ref.stars, name), rtol=1e-12)
+    np.testing.assert_allclose(snap.center, ref.center, rtol=1e-12)
+
+
+def test_generic_series(tmp_path, single):
+    for p in single.paths[:3]:
+        shutil.copy(p, tmp_path / p.name)
+    (tmp_path / "dcaf_synthetic.json").write_text("{}")
+    s = SnapshotSeries.open(tmp_path, code="yt", field_map=_gizmo_map(single.paths[0]))
+    assert s.code == "yt" and len(s) == 3
+    np.testing.assert_allclose(s.times_myr, [0.0, 1.0, 3.0], atol=1e-12)
+    assert s.t0_index == 1
+    assert s[2].stars.n == read_cached(single.paths[2]).stars.n
+
+
+def test_uniform_grid_with_star_particles():
+    """A grid code: yt's cell fields for gas, an 'io' particle type for the stars."""
+    import yt
+
+    n, width = 16, 20.0  # pc
+    edges = np.linspace(0, width, n + 1)
+    c = 0.5 * (edges[1:] + edges[:-1])
+    x, y, z = np.meshgrid(c, c, c, indexing="ij")
+    r = np.sqrt((x - 10) ** 2 + (y - 10) ** 2 + (z - 10) ** 2)
+    rho = plummer.density(r, 1000.0, 2.0)
+    phi = plummer.potential(r, 1000.0, 2.0)
+    stars = {
+        ("io", "particle_position_x"): (np.array([9.0, 11.0]), "pc"),
+        ("io", "particle_position_y"): (np.array([10.0, 10.5]), "pc"),
+        ("io", "particle_position_z"): (np.array([10.0, 9.5]), "pc"),
+        ("io", "particle_velocity_x"): (np.array([1.0, -1.0]), "km/s"),
+        ("io", "particle_velocity_y"): (np.array([0.0, 2.0]), "km/s"),
+        ("io", "particle_velocity_z"): (np.array([0.5, 0.0]), "km/s"),
+        ("io", "particle_mass"): (np.array([2.0, 8.0]), "Msun"),
+        ("io", "particle_index"): np.array([17, 4]),
+        ("io", "creation_time"): (np.array([0.5, 1.5]), "Myr"),
+    }
+    data = {"density": (rho, "Msun/pc**3"), "gpot": (phi, "km**2/s**2"), **stars}
+    ds = yt.load_uniform_grid(
+        data,
+        rho.shape,
+        length_unit="pc",
+        mass_unit="Msun",
+        time_unit="Myr",
+        bbox=np.array([[0.0, width]] * 3),
+        sim_time=2.0,
+    )
+    fm = FieldMap(
+        gas_potential=("stream", "gpot"), star_type="io", star_formation_time="creation_time"
+    )
+    snap = generic.read_dataset(ds, field_map=fm, path="grid")
+    cell = (width / n) ** 3
+    assert snap.time == pytest.approx(2.0, rel=1e-12)
+    assert snap.gas.n == n**3
+    assert snap.gas.mass.sum() == pytest.approx(rho.sum() * cell, rel=1e-12)
+    np.testing.assert_allclose(np.sort(snap.gas.potential), np.sort(phi.ravel()), rtol=1e-12)
+    np.testing.assert_allclose(snap.center, [10.0, 10.0, 10.0])
+    order = np.argsort(snap.stars.id)
+    np.testing.assert_array_equal(snap.stars.id[order], [4, 17])
+    np.testing.assert_allclose(snap.stars.mass[order], [8.0, 2.0])
+    np.testing.assert_allclose(snap.stars.position[order], [[11, 10.5, 9.5], [9, 10, 10]])
+    np.testing.assert_allclose(snap.stars.velocity[order], [[-1, 2, 0], [1, 0, 0.5]])
+    np.testing.assert_allclose(snap.stars.formation_time[order], [1.5, 0.5])
+    # a field the map names but the dataset lacks: a clear error
+    with pytest.raises(Exception, match=r"grid: field \('gas', 'nope'\) cannot be read"):
+        generic.read_dataset(ds, field_map=FieldMap(gas_mass=("gas", "nope")), path="grid")
+
+
+def test_field_map_validation():
+    with pytest.raises(ValueError, match="vector field"):
+        FieldMap(gas_position=("a", "b", "c", "d"))
+    fm = FieldMap.from_dict({"gas_mass": ["PartType0", "Masses"], "star_type": "PartType4"})
+    assert fm.gas_mass == ("PartType0", "Masses")
+    assert FieldMap.from_dict(fm.to_dict()) == fm
