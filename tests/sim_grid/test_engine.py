@@ -110,10 +110,12 @@ def test_killed_grid_resumes_without_recomputing(tmp_path, client):
         os.killpg(proc.pid, signal.SIGKILL)  # the engine and its worker processes
         proc.wait(timeout=30)
     text = log.read_text().splitlines()
-    done_before = {line.split()[1] for line in text if line.startswith("done")}
-    assert 4 <= len(done_before) < 12, "kill came too late to test resuming"
-    n_before = len(text)
     g = synthetic_grid(log, 0.05)
+    done_before = {line.split()[1] for line in text if line.startswith("done")}
+    complete_before = {t.key for t in g.tasks() if engine.is_complete(out / t.output)}
+    assert done_before <= complete_before
+    assert 4 <= len(complete_before) < 12, "kill came too late to test resuming"
+    n_before = len(text)
     rep = engine.run_grid(
         g,
         out,
@@ -123,12 +125,13 @@ def test_killed_grid_resumes_without_recomputing(tmp_path, client):
         progress=False,
     )
     assert rep.ok and len(rep.results) == 12
+    assert set(rep.skipped) == complete_before
     started_after = [
         line.split()[1]
         for line in log.read_text().splitlines()[n_before:]
         if line.startswith("start")
     ]
-    assert not done_before & set(started_after), "a complete realization was recomputed"
-    assert len(started_after) == len(set(started_after)) == 12 - len(done_before)
+    assert not complete_before & set(started_after), "a complete realization was recomputed"
+    assert sorted(started_after) == sorted({t.key for t in g.tasks()} - complete_before)
     assert all(engine.is_complete(out / t.output) for t in g.tasks())
     assert not list(out.rglob(".*.tmp")), "partial files left behind"
