@@ -10,7 +10,8 @@ counted once; :func:`read_snapshot` checks that the cell volumes it gets add up 
 domain volume. Position = cell centre, mass = ``dens`` x cell volume, density ``dens``,
 potential ``gpot`` (the gas self-gravity potential; ``bgpt``, the stars' potential on the
 grid, is returned in ``Snapshot.meta["bgpt"]`` when asked for), smoothing length = cell
-edge.
+edge. ``engine="h5py"`` reads the same leaf cells straight from the leaf blocks
+(``node type`` 1) without yt, faster and with less memory (tests check it against yt).
 
 Stars: FLASH particles with ``csgm == 0``; sinks (``csgm != 0``) go to ``Snapshot.sinks``.
 ``star_source="amuse"`` takes the stars from ``stars{NNNN}.amuse`` instead (AMUSE store
@@ -122,10 +123,11 @@ def amuse_file_for(path):
 def find_snapshots(directory):
     """Plot files and checkpoints in ``directory`` (particle files alone are not snapshots).
 
-    Returns every ``*_hdf5_plt_cnt_NNNN`` and ``*_hdf5_chk_NNNN`` file that is an HDF5
-    file; when a directory holds both plot files and checkpoints of the same output
-    number, the plot files are taken (checkpoints are restart dumps of the same state).
-    Sorted by name; the series orders by time.
+    Every regular file named ``*_hdf5_plt_cnt_NNNN`` or ``*_hdf5_chk_NNNN``, chosen by
+    name (a damaged file is reported when it is read, not skipped). When a directory
+    holds both, the plot files are taken (checkpoints are restart dumps of states the plot
+    files already hold, at other cadences). Sorted by output number; the series orders
+    by time.
     """
     directory = Path(directory)
     plots, checks = {}, {}
@@ -195,15 +197,25 @@ def snapshot_files(path):
 
 
 @contextlib.contextmanager
-def _quiet_yt():
-    """yt logs its parameters at INFO on every load; keep the user's console readable."""
+def _yt_session():
+    """Quiet, uncached yt loads.
+
+    yt logs its parameters at INFO on every load (keep the user's console readable), and
+    caches datasets by file name: a file rewritten in place (a synthetic series written
+    again) must be read afresh, so the cache is skipped while we load.
+    """
+    from yt.config import ytcfg
+
     ytlog = logging.getLogger("yt")
     level = ytlog.level
+    skip = ytcfg.get("yt", "skip_dataset_cache")
     ytlog.setLevel(max(level, logging.WARNING))
+    ytcfg.set("yt", "skip_dataset_cache", True)
     try:
         yield
     finally:
         ytlog.setLevel(level)
+        ytcfg.set("yt", "skip_dataset_cache", skip)
 
 
 def _validate(path, part_path):
@@ -249,15 +261,14 @@ def _validate(path, part_path):
     return has_gpot, chk_particles, precision
 
 
-def _particles(ad, path, has_particles):
-    if not has_particles:
+_PARTICLE_COLUMNS = ("tag", "posx", "posy", "posz", "velx", "vely", "velz", "mass", "csgm")
+
+
+def _particles(fields, path):
+    """Stars (csgm == 0) and sinks from FLASH particle columns (cgs), sorted by tag."""
+    if fields is None:
         return StarData.empty(), StarData.empty(), {}
-    fields = {}
-    for name in ("tag", "posx", "posy", "posz", "velx", "vely", "velz", "mass", "csgm"):
-        fields[name] = np.asarray(ad["io", f"particle_{name}"].d, dtype=np.float64)
-    try:
-        fields["creation_time"] = np.asarray(ad["io", "particle_creation_time"].d, float)
-    except Exception:  # yt raises its own field-not-found types
+    if "creation_time" not in fields:
         fields["creation_time"] = np.full(len(fields["tag"]), np.nan)
     pos = np.column_stack([fields[f"pos{a}"] for a in "xyz"]) / PC_CM
     if not np.all(np.isfinite(pos)):
@@ -285,6 +296,124 @@ def _particles(ad, path, has_particles):
     return pick(~is_sink), pick(is_sink), tform_by_tag
 
 
+def _read_yt(path, part_path, has_gpot, with_bgpt, has_particles):
+    """Leaf cells and particles through yt's FLASH frontend (cgs arrays, domain in pc)."""
+    from yt.frontends.flash.api import FLASHDataset
+
+    try:
+        with _yt_session():
+            kwargs = {"particle_filename": str(part_path)} if part_path is not None else {}
+            ds = FLASHDataset(str(path), **kwargs)
+            try:
+                ad = ds.all_data()
+                out = {
+                    "x": np.column_stack([ad["index", a].to_value("cm") for a in "xyz"]) / PC_CM,
+                    "dx": ad["index", "dx"].to_value("cm") / PC_CM,
+                    "vol": ad["index", "cell_volume"].to_value("cm**3"),
+                    "dens": ad["flash", "dens"].to_value("g/cm**3"),
+                    "gpot": None,
+                    "bgpt": None,
+                    "particles": None,
+                }
+                if has_gpot:
+                    out["gpot"] = ad["flash", "gpot"].to_value("cm**2/s**2") / ERG_PER_G_PER_KMS2
+                if with_bgpt and ("flash", "bgpt") in ds.field_list:
+                    # erg/g in the file; yt does not know the field, so it has no units
+                    out["bgpt"] = np.asarray(ad["flash", "bgpt"].d) / ERG_PER_G_PER_KMS2
+                if has_particles:
+                    out["particles"] = {
+                        name: np.asarray(ad["io", f"particle_{name}"].d, dtype=np.float64)
+                        for name in _PARTICLE_COLUMNS
+                    }
+                    if ("io", "particle_creation_time") in ds.field_list:
+                        ct = ad["io", "particle_creation_time"].d
+                        out["particles"]["creation_time"] = np.asarray(ct, dtype=np.float64)
+                out["lo"] = ds.domain_left_edge.to_value("cm") / PC_CM
+                out["hi"] = ds.domain_right_edge.to_value("cm") / PC_CM
+                out["n_blocks"] = int(ds.index.num_grids)
+                out["max_level"] = int(ds.index.max_level) + 1
+            finally:
+                if ds._particle_handle is not ds._handle:
+                    ds._particle_handle.close()
+                ds.close()
+    except SnapshotError:
+        raise
+    except (OSError, KeyError, ValueError, RuntimeError, IndexError) as exc:
+        raise SnapshotError(
+            f"{path}: yt could not read this FLASH file ({type(exc).__name__}: {exc})"
+        ) from exc
+    return out
+
+
+def _read_h5py(path, part_path, has_gpot, with_bgpt, has_particles, *, chunk_blocks=256):
+    """Leaf cells and particles straight from the HDF5 datasets, chunk by chunk."""
+    with _open(path) as f:
+        node = f["node type"][:]
+        leaves = np.flatnonzero(node == 1)
+        bbox = f["bounding box"][:]  # (nblocks, 3, 2), cm
+        nz, ny, nx = f["dens"].shape[1:]
+        names = ["dens"] + (["gpot"] if has_gpot else [])
+        if with_bgpt and "bgpt" in f:
+            names.append("bgpt")
+        parts = {name: [] for name in [*names, "x", "dx", "vol"]}
+        ii = (np.arange(nx) + 0.5) / nx
+        jj = (np.arange(ny) + 0.5) / ny
+        kk = (np.arange(nz) + 0.5) / nz
+        for start in range(0, len(leaves), chunk_blocks):
+            idx = leaves[start : start + chunk_blocks]
+            lo, width = bbox[idx, :, 0], bbox[idx, :, 1] - bbox[idx, :, 0]
+            for name in names:
+                # one contiguous slab per chunk (parents in between are few), then select
+                slab = f[name][idx[0] : idx[-1] + 1]
+                parts[name].append(slab[idx - idx[0]].astype(np.float64).ravel())
+            shape = (len(idx), nz, ny, nx)
+            xs = lo[:, 0, None, None, None] + width[:, 0, None, None, None] * ii
+            ys = lo[:, 1, None, None, None] + width[:, 1, None, None, None] * jj[:, None]
+            zs = lo[:, 2, None, None, None] + width[:, 2, None, None, None] * kk[:, None, None]
+            parts["x"].append(
+                np.column_stack([np.broadcast_to(a, shape).ravel() for a in (xs, ys, zs)]) / PC_CM
+            )
+            cell = width / np.array([nx, ny, nz])
+            parts["dx"].append(np.repeat(cell[:, 0], nx * ny * nz) / PC_CM)
+            parts["vol"].append(np.repeat(cell.prod(axis=1), nx * ny * nz))
+        cat = {
+            k: np.concatenate(v) if v else np.zeros((0, 3) if k == "x" else 0)
+            for k, v in parts.items()
+        }
+        lo_cm = np.array(
+            [float(_scalar(f, "real runtime parameters", f"{a}min", path)) for a in "xyz"]
+        )
+        hi_cm = np.array(
+            [float(_scalar(f, "real runtime parameters", f"{a}max", path)) for a in "xyz"]
+        )
+        levels = f["refine level"][:]
+    out = {
+        "x": cat["x"],
+        "dx": cat["dx"],
+        "vol": cat["vol"],
+        "dens": cat["dens"],
+        "gpot": cat["gpot"] / ERG_PER_G_PER_KMS2 if has_gpot else None,
+        "bgpt": cat["bgpt"] / ERG_PER_G_PER_KMS2 if "bgpt" in cat else None,
+        "particles": None,
+        "lo": lo_cm / PC_CM,
+        "hi": hi_cm / PC_CM,
+        "n_blocks": len(node),
+        "max_level": int(levels.max()),
+    }
+    if has_particles:
+        with _open(part_path or path) as g:
+            pnames = [n.decode("ascii", "ignore").strip() for n in g["particle names"][:, 0]]
+            table = g["tracer particles"][:]
+        missing = [n for n in _PARTICLE_COLUMNS if n not in pnames]
+        if missing:
+            raise SnapshotError(
+                f"{part_path or path}: particles lack {', '.join(missing)} (not a TORCH file?)"
+            )
+        wanted = [*_PARTICLE_COLUMNS] + (["creation_time"] if "creation_time" in pnames else [])
+        out["particles"] = {n: table[:, pnames.index(n)].astype(np.float64) for n in wanted}
+    return out
+
+
 def read_snapshot(
     path,
     *,
@@ -292,6 +421,7 @@ def read_snapshot(
     star_source="particles",
     allow_missing_particles=False,
     with_bgpt=False,
+    engine="yt",
 ):
     """Read one TORCH output into D-CAF units.
 
@@ -307,6 +437,9 @@ def read_snapshot(
         Read a plot file without its particle file as holding no stars and sinks.
     with_bgpt : bool
         Also return the stellar potential on the grid, ``meta["bgpt"]`` ((km/s)^2).
+    engine : {"yt", "h5py"}
+        Read through yt's FLASH frontend (default), or straight from the leaf blocks
+        with h5py (faster, less memory; the same cells in block order, tested against yt).
 
     Returns
     -------
@@ -322,6 +455,8 @@ def read_snapshot(
     path = Path(path)
     if star_source not in _STAR_SOURCES:
         raise ValueError(f"star_source must be one of {_STAR_SOURCES}, got {star_source!r}")
+    if engine not in ("yt", "h5py"):
+        raise ValueError(f"engine must be 'yt' or 'h5py', got {engine!r}")
     m = _GRID_RE.match(path.name)
     if m is None:
         raise SnapshotError(
@@ -347,43 +482,21 @@ def read_snapshot(
         with _open(part_path or path) as g:
             has_particles = int(np.sum(g["localnp"][:])) > 0 and g["tracer particles"].shape[0] > 0
 
-    from yt.frontends.flash.api import FLASHDataset
-
-    try:
-        with _quiet_yt():
-            kwargs = {"particle_filename": str(part_path)} if part_path is not None else {}
-            ds = FLASHDataset(str(path), **kwargs)
-            ad = ds.all_data()
-            x = np.column_stack([ad["index", a].to_value("cm") for a in "xyz"]) / PC_CM
-            dx = ad["index", "dx"].to_value("cm") / PC_CM
-            vol_cm3 = ad["index", "cell_volume"].to_value("cm**3")
-            dens_cgs = ad["flash", "dens"].to_value("g/cm**3")
-            gpot = (
-                ad["flash", "gpot"].to_value("cm**2/s**2") / ERG_PER_G_PER_KMS2
-                if has_gpot
-                else None
-            )
-            bgpt = None
-            if with_bgpt and ("flash", "bgpt") in ds.field_list:
-                # erg/g in the file; yt does not know the field, so it has no units
-                bgpt = np.asarray(ad["flash", "bgpt"].d) / ERG_PER_G_PER_KMS2
-            stars, sinks, tform_by_tag = _particles(ad, part_path or path, has_particles)
-            domain_lo = ds.domain_left_edge.to_value("cm") / PC_CM
-            domain_hi = ds.domain_right_edge.to_value("cm") / PC_CM
-            meta = {
-                "n_blocks": int(ds.index.num_grids),
-                "max_level": int(ds.index.max_level) + 1,
-                "particle_file": str(part_path) if part_path is not None else None,
-                "kind": "plt" if is_plot else "chk",
-                "precision": precision,
-            }
-            ds.close()
-    except SnapshotError:
-        raise
-    except (OSError, KeyError, ValueError, RuntimeError, IndexError) as exc:
-        raise SnapshotError(
-            f"{path}: yt could not read this FLASH file ({type(exc).__name__}: {exc})"
-        ) from exc
+    if engine == "yt":
+        grid = _read_yt(path, part_path, has_gpot, with_bgpt, has_particles)
+    else:
+        grid = _read_h5py(path, part_path, has_gpot, with_bgpt, has_particles)
+    x, dx, vol_cm3, dens_cgs = grid["x"], grid["dx"], grid["vol"], grid["dens"]
+    gpot, bgpt, domain_lo, domain_hi = grid["gpot"], grid["bgpt"], grid["lo"], grid["hi"]
+    stars, sinks, tform_by_tag = _particles(grid["particles"], part_path or path)
+    meta = {
+        "n_blocks": grid["n_blocks"],
+        "max_level": grid["max_level"],
+        "particle_file": str(part_path) if part_path is not None else None,
+        "kind": "plt" if is_plot else "chk",
+        "precision": precision,
+        "engine": engine,
+    }
 
     total = vol_cm3.sum()
     domain = np.prod((domain_hi - domain_lo) * PC_CM)

@@ -114,14 +114,15 @@ def test_other_hdf5_file(tmp_path):
         tf.read_snapshot(path, allow_missing_particles=True)
 
 
-def test_nan_particle_positions(one):
+@pytest.mark.parametrize("engine", ["yt", "h5py"])
+def test_nan_particle_positions(one, engine):
     with h5py.File(one[1], "r+") as f:
         names = [n[0].decode().strip() for n in f["particle names"][:]]
         table = f["tracer particles"][:]
         table[2, names.index("posy")] = np.nan
         f["tracer particles"][...] = table
     with pytest.raises(SnapshotError, match=r"torch_hdf5_part_0001.*NaN"):
-        tf.read_snapshot(one[0])
+        tf.read_snapshot(one[0], engine=engine)
 
 
 def test_particle_file_at_another_time(one, tmp_path):
@@ -131,9 +132,11 @@ def test_particle_file_at_another_time(one, tmp_path):
         tf.read_snapshot(one[0])
 
 
-def test_bad_star_source(one):
+def test_bad_options(one):
     with pytest.raises(ValueError, match="star_source"):
         tf.read_snapshot(one[0], star_source="sinks")
+    with pytest.raises(ValueError, match="engine"):
+        tf.read_snapshot(one[0], engine="pandas")
 
 
 def test_writer_rejects_stars_outside_the_box_and_leaves_nothing(tmp_path):

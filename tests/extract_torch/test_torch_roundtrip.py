@@ -358,3 +358,43 @@ def test_gas_off_the_domain_centre(tmp_path):
     assert snap.gas.smoothing_length[k] == snap.gas.smoothing_length.min()
     snap2 = tf.read_snapshot(paths[0], center=gas_center)
     np.testing.assert_array_equal(snap2.center, gas_center)
+
+
+@pytest.mark.parametrize("kind", ["plt", "chk"])
+def test_h5py_engine_gives_the_same_cells_as_yt(written, tmp_path, kind):
+    path = written["paths"][0]
+    if kind == "chk":
+        path = write_torch_snapshot(
+            tmp_path,
+            12,
+            time_myr=TIME,
+            gas_mass=GAS_MASS,
+            gas_scale_radius=SCALE,
+            center_pc=CENTER,
+            box_size_pc=BOX,
+            stars=written["stars"],
+            sinks=written["sinks"],
+            kind="chk",
+            stellar_potential=True,
+            **GRID,
+        )[0]
+    a = tf.read_snapshot(path, with_bgpt=True)
+    b = tf.read_snapshot(path, engine="h5py", with_bgpt=True)
+    assert b.meta["engine"] == "h5py" and a.meta["engine"] == "yt"
+    ia = np.lexsort(a.gas.position.T)
+    ib = np.lexsort(b.gas.position.T)
+    np.testing.assert_allclose(a.gas.position[ia], b.gas.position[ib], rtol=1e-13, atol=0)
+    for name in ("mass", "density", "potential", "smoothing_length"):
+        np.testing.assert_allclose(
+            getattr(a.gas, name)[ia], getattr(b.gas, name)[ib], rtol=1e-13, atol=0
+        )
+    np.testing.assert_allclose(a.meta["bgpt"][ia], b.meta["bgpt"][ib], rtol=1e-13, atol=0)
+    if kind == "chk":
+        assert np.any(b.meta["bgpt"] != 0)
+    for which in ("stars", "sinks"):
+        sa, sb = getattr(a, which), getattr(b, which)
+        np.testing.assert_array_equal(sa.id, sb.id)
+        np.testing.assert_array_equal(sa.position, sb.position)
+        np.testing.assert_array_equal(sa.formation_time, sb.formation_time)
+    np.testing.assert_array_equal(a.center, b.center)
+    assert a.meta["n_blocks"] == b.meta["n_blocks"] and a.meta["max_level"] == b.meta["max_level"]
