@@ -1,0 +1,99 @@
+"""`dcaf-sim grid` end to end with real ph4 runs (the CI smoke test), and a real kill-resume."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from astropy.table import Table
+
+from dcaf_sim import engine, grid
+
+pytestmark = pytest.mark.amuse
+
+TINY = """
+name = "tiny"
+realizations = {realizations}
+[defaults]
+M_star = 40.0
+t_ge_over_tff = 1.0
+eta_sigma = 0.3
+eta_r = 0.5
+kappa_sigma = 1.8
+F_ret_max = 2.5
+t_ff = 0.5
+t_end = 2.0
+[product]
+SFE = [0.15, 0.5]
+t_exp_over_tff = [0.1]
+"""
+
+
+def _grid_file(tmp_path, realizations):
+    f = tmp_path / "tiny.toml"
+    f.write_text(TINY.format(realizations=realizations))
+    return f
+
+
+def _cli(*args):
+    return [sys.executable, "-m", "dcaf_sim.cli", "grid", *map(str, args)]
+
+
+def test_grid_cli_runs_real_realizations(tmp_path):
+    f = _grid_file(tmp_path, 1)
+    out = tmp_path / "out"
+    r = subprocess.run(
+        _cli(f, "-o", out, "--workers", "2", "--no-progress"),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "2/2 complete" in r.stdout
+    res = Table.read(out / "grid_results.ecsv")
+    assert list(res["status"]) == ["complete", "complete"]
+    for key in ("drdt_kms", "sigma_max_kms", "bound_fraction", "lsf", "texp_over_tcross"):
+        assert np.all(np.isfinite(res[key])), key
+    assert np.all((res["bound_fraction"] >= 0) & (res["bound_fraction"] <= 1))
+    assert np.all(res["energy_error_max"] < 1e-2)
+    g = grid.load_grid(f)
+    assert list(res["seed"]) == [t.seed for t in g.tasks()]
+    assert all(engine.is_complete(out / t.output) for t in g.tasks())
+    summ = Table.read(out / "grid_summary.ecsv")
+    assert len(summ) == 2 and list(summ["n_complete"]) == [1, 1]
+
+
+def test_killed_real_grid_resumes(tmp_path):
+    f = _grid_file(tmp_path, 3)
+    out = tmp_path / "out"
+    g = grid.load_grid(f)
+    paths = [out / t.output for t in g.tasks()]
+    proc = subprocess.Popen(
+        _cli(f, "-o", out, "--workers", "2", "--no-progress"),
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and sum(map(engine.is_complete, paths)) < 2:
+            time.sleep(0.2)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the engine, its Dask workers, their ph4 workers
+        proc.wait(timeout=30)
+    done = {p: p.stat().st_mtime_ns for p in paths if engine.is_complete(p)}
+    assert 2 <= len(done) < len(paths), "kill came too early or too late"
+    r = subprocess.run(
+        _cli(f, "-o", out, "--workers", "2", "--no-progress"),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert f"{len(paths) - len(done)} run now, {len(done)} already done" in r.stdout
+    assert all(engine.is_complete(p) for p in paths)
+    assert all(p.stat().st_mtime_ns == m for p, m in done.items()), "a finished run was redone"
+    assert len(Table.read(out / "grid_results.ecsv")) == len(paths)
