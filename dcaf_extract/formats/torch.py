@@ -135,7 +135,7 @@ def find_snapshots(directory):
         m = _GRID_RE.match(p.name)
         if m is None or not p.is_file():
             continue
-        (plots if m["kind"] == "plt_cnt" else checks)[int(m["num"])] = p
+        (plots if m["kind"] == "plt_cnt" else checks)[(int(m["num"]), m["base"])] = p
     if plots and checks:
         log.info("%s: both plot files and checkpoints present; using the plot files", directory)
         return [plots[k] for k in sorted(plots)]

@@ -172,3 +172,12 @@ def test_writer_rejects_duplicate_ids(tmp_path):
 def test_writer_rejects_bad_options(tmp_path, option, value, match):
     with pytest.raises(ValueError, match=match):
         _write(tmp_path, **{option: value})
+
+
+def test_plot_files_preferred_over_checkpoints(tmp_path):
+    plots = [_write(tmp_path, i)[0] for i in (1, 2)]
+    _write(tmp_path, 1, kind="chk", with_amuse_file=False)
+    assert tf.find_snapshots(tmp_path) == plots
+    (plots[0]).unlink()
+    (plots[1]).unlink()
+    assert [p.name for p in tf.find_snapshots(tmp_path)] == ["torch_hdf5_chk_0001"]
