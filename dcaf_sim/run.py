@@ -32,7 +32,10 @@ with dphi = phi(x, t2) - phi(x, t1) at fixed x (exact across an
 instantaneous removal), and the energy of the stars added, E_add = their
 kinetic + gas potential + potential in the stars already present (+ their
 mutual potential) at entry. Then E = T + W + Phi_gas should equal
-E_add + W_bg; ``total_error`` = (E - E_add - W_bg) / (|T| + |W| + |Phi_gas|).
+E_add + W_bg; ``total_error`` = (E - E_add - W_bg) / S with S the largest
+|T| + |W| + |Phi_gas| of the run so far (not the current E, which passes
+through zero when the gas leaves and the cluster becomes unbound: errors made
+while the system was deep would be blown up later).
 
 Checkpoints and restarts: every ``checkpoint_every`` outputs (and at the end)
 the outputs since the last write and a checkpoint (the time, the snapshot that
@@ -203,6 +206,7 @@ class _State:
     velocity: np.ndarray
     work: float = 0.0
     e_added: float = 0.0
+    e_scale: float = 0.0  # running max of |T| + |W| + |Phi_gas| (normalises the error)
 
 
 def amuse_G():
@@ -422,7 +426,8 @@ class _Run:
         m = self.plan.mass[:n]
         phi_gas = float(np.sum(m * self.background.potential(pos, t))) if n else 0.0
         total = kinetic + w_stars + phi_gas
-        scale = abs(kinetic) + abs(w_stars) + abs(phi_gas)
+        self.state.e_scale = max(self.state.e_scale, abs(kinetic) + abs(w_stars) + abs(phi_gas))
+        scale = self.state.e_scale
         err = (total - self.state.e_added - self.state.work) / scale if scale > 0 else 0.0
         self.state.position, self.state.velocity = pos, vel
         self.state.index, self.state.time = index, t
@@ -454,6 +459,7 @@ class _Run:
             "snapshot": s.index,
             "work_background": s.work,
             "energy_added": s.e_added,
+            "energy_scale": s.e_scale,
             "n_entered": s.n_entered,
         }
 
@@ -484,6 +490,7 @@ class _Run:
                     velocity=np.asarray(ck["velocity"]),
                     work=float(ck["work_background"]),
                     e_added=float(ck["energy_added"]),
+                    e_scale=float(ck["energy_scale"]),
                 )
                 logger.info("resuming %s from t = %g Myr", self.path, self.state.time)
                 return True

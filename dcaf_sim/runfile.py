@@ -17,7 +17,8 @@ Layout (format "dcaf-run", format_version 1)::
                       (Msun (km/s)^2; total_error dimensionless, see dcaf_sim.run)
     /steps            time_myr (start of each output interval), dt_bridge (Myr)
     /checkpoint       attrs time_myr, snapshot (index of the snapshot that holds
-                      the restart state), work_background, energy_added, n_entered
+                      the restart state), work_background, energy_added,
+                      energy_scale, n_entered
 
 Every write goes to a temporary file in the same directory that replaces the
 target with ``os.replace`` (a crash leaves the previous complete file): a new
@@ -116,7 +117,7 @@ def append_outputs(path, outputs, *, steps=None, checkpoint=None, complete=False
     steps : list of (time_myr, dt_bridge), optional
         Bridge steps of the output intervals run since the last write.
     checkpoint : dict, optional
-        time_myr, snapshot, work_background, energy_added, n_entered.
+        time_myr, snapshot, work_background, energy_added, energy_scale, n_entered.
     complete : bool
         Mark the run complete.
     attrs : dict, optional
