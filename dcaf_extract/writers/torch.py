@@ -337,7 +337,7 @@ def _restrict(child_data, nxb):
     return out
 
 
-def _particle_table(stars, sinks, tree, time_s, gas_center, gas_mass, a, path):
+def _particle_table(stars, sinks, tree, gas_center, gas_mass, a, path):
     """``tracer particles`` rows sorted by leaf block, and ``localnp``."""
     n_star = stars.n
     pos = np.concatenate([stars.position, sinks.position]).reshape(-1, 3)
@@ -537,7 +537,7 @@ def write_torch_snapshot(
     )
     time_s = float(time_myr) * MYR_S
     ptable, localnp = _particle_table(
-        flash_stars, flash_sinks, tree, time_s, center, gas_mass, gas_scale_radius, grid_path
+        flash_stars, flash_sinks, tree, center, gas_mass, gas_scale_radius, grid_path
     )
     params = _parameters(tree, basename, time_s, nxb, base_blocks, max_level, domain_lo, domain_hi)
     params["integer scalars"]["globalnumparticles"] = len(ptable)
@@ -691,11 +691,18 @@ def _write_variables(f, tree, *, nxb, dtype, subsample, gas_center, gas_mass, a,
             kids = [block(c) for c in tree.children[n]]
             data = tuple(_restrict([k[v] for k in kids], nxb) for v in range(3))
         for name, values in zip(("dens", "gpot", "bgpt"), data, strict=True):
-            dsets[name][n] = values * scale[name]
+            cgs = (values * scale[name]).astype(dtype)
+            dsets[name][n] = cgs
+            lo, hi = extrema[name]
+            extrema[name] = (min(lo, float(cgs.min())), max(hi, float(cgs.max())))
         return data
 
+    extrema = {name: (np.inf, -np.inf) for name in dsets}
     for n in np.flatnonzero(tree.parent < 0):
         block(n)
+    for name, (lo, hi) in extrema.items():  # FLASH stores each variable's range
+        dsets[name].attrs["minimum"] = np.float64(lo)
+        dsets[name].attrs["maximum"] = np.float64(hi)
 
 
 def _write_particles(f, table, localnp):

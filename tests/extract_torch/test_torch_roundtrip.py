@@ -181,6 +181,9 @@ def test_file_units_are_cgs(written):
         bbox = f["bounding box"][:]
         node = f["node type"][:]
         assert f["dens"].dtype == np.float32
+        for var in ("dens", "gpot"):
+            assert f[var].attrs["minimum"] == f[var][:].min()
+            assert f[var].attrs["maximum"] == f[var][:].max()
     assert np.all(node[blk] == 1)
     pos = np.column_stack([col["posx"], col["posy"], col["posz"]])
     assert np.all((pos >= bbox[blk, :, 0]) & (pos < bbox[blk, :, 1]))
