@@ -49,6 +49,7 @@ __all__ = [
     "sample_births",
     "sample_sinks",
     "stars_at",
+    "torch_max_level",
     "write_series",
 ]
 
@@ -61,6 +62,13 @@ TRUTH_FILE = "dcaf_synthetic.json"
 
 #: Star IDs start here (gas IDs are 1 .. n_gas), as in GIZMO's separate ID ranges.
 STAR_ID_OFFSET = 1_000_000_000
+
+#: TORCH layout: the default box edge is 2.2 x the larger of the stars' extent and this
+#: many (largest) Plummer radii of the gas.
+TORCH_BOX_SCALE_RADII = 4.0
+
+#: TORCH layout: the finest cells resolve the smallest Plummer radius by this many cells.
+TORCH_CELLS_PER_SCALE = 4.0
 
 #: Tolerance (Myr) when matching birth times to snapshot times.
 _TIME_TOL_MYR = 1e-9
@@ -355,6 +363,19 @@ class SyntheticSeries:
     params: dict = field(default_factory=dict)
 
 
+def _tree_kwargs(options):
+    return {k: options[k] for k in ("base_blocks", "nxb") if k in options}
+
+
+def torch_max_level(
+    box_size_pc, r_pl_min, *, base_blocks=2, nxb=8, cells=TORCH_CELLS_PER_SCALE, cap=8
+):
+    """PARAMESH refine levels for finest cells of r_pl_min / cells (pc), at most ``cap``."""
+    root_cell = box_size_pc / (base_blocks * nxb)
+    need = np.log2(max(root_cell * cells / r_pl_min, 1.0))
+    return int(min(cap, 1 + np.ceil(need)))
+
+
 def default_times(gas, n_snapshots, *, t_end=None, n_before=1):
     """Snapshot times (Myr): ``n_before`` outputs before t0, then t0, then evenly to ``t_end``.
 
@@ -456,25 +477,42 @@ def write_series(
     seeds = np.random.SeedSequence(seed).spawn(3)
     births = sample_births(gas, stars, np.random.default_rng(seeds[0]))
     source = PlummerGasSource(gas, n_gas, seeds[1])
-    r_max = max(source.max_radius(t) for t in times)
+    r_stars = 0.0
     if births.n:
-        drift = np.max(
-            np.linalg.norm(births.position, axis=1)
-            + np.linalg.norm(births.velocity, axis=1)
-            * (times[-1] - births.t_birth.min())
-            / KMS_PER_PC_PER_MYR
+        r_stars = float(
+            np.max(
+                np.linalg.norm(births.position, axis=1)
+                + np.linalg.norm(births.velocity, axis=1)
+                * (times[-1] - births.t_birth.min())
+                / KMS_PER_PC_PER_MYR
+            )
         )
-        r_max = max(r_max, float(drift))
-    if box_size_pc is None:
-        box_size_pc = float(2.2 * r_max)
+    r_pl_max = max(float(gas.scale_radius(t)) for t in times)
+    if layout == "torch":
+        # a grid truncates the gas at the domain edge (as a real TORCH box does); the stars
+        # must stay inside it
+        r_max = r_stars
+        if box_size_pc is None:
+            box_size_pc = float(2.2 * max(r_stars, TORCH_BOX_SCALE_RADII * r_pl_max))
+    else:
+        r_max = max(r_stars, max(source.max_radius(t) for t in times))
+        if box_size_pc is None:
+            box_size_pc = float(2.2 * r_max)
     if center_pc is None:
         center_pc = np.full(3, 0.5 * box_size_pc)
     center = np.asarray(center_pc, dtype=float).reshape(3)
     source.center = center
     if np.any(center - r_max < 0) or np.any(center + r_max > box_size_pc):
+        what = "stars" if layout == "torch" else "gas particles and stars"
         raise ValueError(
-            f"box_size_pc = {box_size_pc} does not hold the cloud (radius up to {r_max:.4g} pc "
-            f"about {center.tolist()})"
+            f"box_size_pc = {box_size_pc} does not hold the {what} (radius up to "
+            f"{r_max:.4g} pc about {center.tolist()})"
+        )
+    torch_options = dict(torch_options or {})
+    if layout == "torch":
+        r_pl_min = min(float(gas.scale_radius(t)) for t in times)
+        torch_options.setdefault(
+            "max_level", torch_max_level(box_size_pc, r_pl_min, **_tree_kwargs(torch_options))
         )
     sinks = (
         sample_sinks(n_sinks, gas, np.random.default_rng(seeds[2])) if layout == "torch" else None
