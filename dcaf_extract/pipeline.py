@@ -276,16 +276,17 @@ def analyse_gas(
 
 
 def _snapshot_files(series, i):
-    """The files (path, size, mtime) behind snapshot ``i``."""
+    """The files (path, size, mtime) behind snapshot ``i`` (``series.files(i)`` if offered)."""
     path = Path(series.paths[i])
-    files = []
-    if path.is_dir():
+    lister = getattr(series, "files", None)
+    if callable(lister):
+        files = [Path(p) for p in lister(i)]
+    elif path.is_dir():
         files = sorted(p for p in path.rglob("*") if p.is_file())
-    elif path.exists():
+    else:
         files = [path]
-        info = series.file_info() if hasattr(series, "file_info") else []
         digits = _last_digits(path.name)
-        for rec in info:
+        for rec in series.file_info() if hasattr(series, "file_info") else []:
             p = Path(rec["path"])
             if p != path and p.parent == path.parent and digits and _last_digits(p.name) == digits:
                 files.append(p)

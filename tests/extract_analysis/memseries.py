@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from dcaf_extract import plummer, sampling
-from dcaf_extract.constants import G_PC_KMS2_PER_MSUN, KMS_PER_PC_PER_MYR
+from dcaf_extract.constants import G_PC_KMS2_PER_MSUN, MYR_PER_PC_PER_KMS
 from dcaf_extract.snapshot import GasData, Snapshot, StarData
 
 CENTER = np.array([10.0, 10.0, 10.0])
@@ -38,7 +38,7 @@ def write_npz_series(
         r = np.linalg.norm(x, axis=1)
         mpl = float(gas.mass(t))
         born = first <= k
-        dt = (t - times[first[born]]) / KMS_PER_PC_PER_MYR
+        dt = (t - times[first[born]]) / MYR_PER_PC_PER_KMS  # Myr -> pc/(km/s)
         np.savez(
             directory / f"snap_{k:03d}.npz",
             time=t,
