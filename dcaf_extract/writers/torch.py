@@ -23,7 +23,10 @@ Leaf-cell density is the Plummer density averaged over ``subsample``^3 points pe
 the gas mass of a leaf cell is ``dens * dx^3`` to discretisation accuracy: the enclosed
 mass within a radius matches the Plummer model only up to the cells cut by that radius and
 the truncation of the model at the box (the mass in the box is ``gas_mass`` times the
-Plummer fraction inside the cube, slightly less than ``gas_mass``). ``gpot`` is the
+Plummer fraction inside the cube, slightly less than ``gas_mass``). Measured for a
+12 pc box and a = 1 pc: with ``cells_per_scale = 4`` (default) leaf densities lie within
+1.5% of the model and M(<r) within 1.3% for r >= a (7% at r = a/2, where few cells are
+cut); with 8, 0.4% and 0.5% (1.7% at a/2). ``gpot`` is the
 analytic Plummer potential of the gas at cell centres (erg/g); ``bgpt`` the softened
 potential of the stars and sinks at cell centres (or zeros). Units are FLASH's cgs,
 converted with astropy's constants (see :mod:`dcaf_extract.formats.torch`).
