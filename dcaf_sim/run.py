@@ -467,6 +467,8 @@ class _Run:
     def start_or_resume(self):
         """Create the RUN.h5 or resume it; return False if it is already complete."""
         wanted = json.loads(json.dumps(self.config.to_dict()))
+        for stale in self.path.parent.glob(f".{self.path.name}.*.tmp"):
+            stale.unlink()  # left by a killed writer (runfile writes via temporaries)
         if self.path.exists():
             data = runfile.read_run(self.path)
             if data.config != wanted:

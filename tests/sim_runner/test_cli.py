@@ -1,0 +1,71 @@
+"""dcaf-sim run / show from the command line (in-process)."""
+
+import pytest
+
+from dcaf_sim import cli
+from dcaf_sim.runfile import read_run
+
+TOML = """
+name = "cli-test"
+[gas]
+model = "parameterized"
+M0 = 300.0        # Msun
+R_pl0 = 1.0       # pc
+t_ge = 0.25       # Myr
+t_exp = 0.5       # Myr
+F_ret_max = 2.0
+[stars]
+start = "gradual"
+n_stars = 40
+imf = "equal"
+mass_total = 40.0
+[run]
+t_end = 0.5
+dt_output = 0.125
+seed = 5
+"""
+
+
+@pytest.mark.amuse
+def test_run_and_show(tmp_path, capsys):
+    cfg = tmp_path / "run.toml"
+    cfg.write_text(TOML)
+    out = tmp_path / "RUN.h5"
+    assert cli.main(["run", str(cfg), "-o", str(out), "--no-progress"]) == 0
+    data = read_run(out)
+    assert data.complete and data.n_outputs == 5 and data.config["name"] == "cli-test"
+    assert data.attrs["integrator"] == "ph4" and data.integrator_parameters["code"] == "ph4"
+    assert data.model["SFE"] == pytest.approx(40.0 / 340.0)
+    capsys.readouterr()
+    assert cli.main(["show", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "complete" in text and "5 of 5" in text and "40 at the last output" in text
+    assert "final time 0.5 Myr" in text
+
+
+@pytest.mark.amuse
+def test_run_from_extract(tmp_path, extract_dir, capsys):
+    out = tmp_path / "bench.h5"
+    args = ["run", "--from-extract", str(tmp_path), "--gas", "tabulated", "-o", str(out)]
+    assert cli.main([*args, "--t-end", "0.25", "--dt-output", "0.125", "--no-progress"]) == 0
+    data = read_run(out)
+    assert data.config["gas"]["model"] == "tabulated" and data.complete
+    assert data.model["SFE"] == extract_dir["SFE"]
+    born = data.snapshot(-1)
+    assert set(born["id"]) <= set(range(100, 150)) and born["mass"].tolist() == [2.0] * len(
+        born["id"]
+    )
+
+
+def test_errors_are_one_line(tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(TOML.replace("seed = 5", "seed = 5\nspeed = 3"))
+    assert cli.main(["run", str(cfg), "-o", str(tmp_path / "x.h5")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("dcaf-sim run: error: config ") and "[run] unknown key(s) speed" in err
+    assert len(err.splitlines()) == 1
+    assert not (tmp_path / "x.h5").exists()  # nothing ran, nothing written
+    assert cli.main(["run", "-o", str(tmp_path / "x.h5")]) == 1
+    assert "either CONFIG.toml or --from-extract" in capsys.readouterr().err
+    assert cli.main(["show", str(tmp_path / "none.h5")]) == 1
+    assert "does not exist" in capsys.readouterr().err
