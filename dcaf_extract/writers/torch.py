@@ -28,7 +28,7 @@ Plummer fraction inside the cube, slightly less than ``gas_mass``). Measured for
 1.5% of the model and M(<r) within 1.3% for r >= a (7% at r = a/2, where few cells are
 cut); with 8, 0.4% and 0.5% (1.7% at a/2). ``gpot`` is the
 analytic Plummer potential of the gas at cell centres (erg/g); ``bgpt`` the softened
-potential of the stars and sinks at cell centres (or zeros). Units are FLASH's cgs,
+potential of the stars and sinks at cell centres (zeros unless asked for). Units are FLASH's cgs,
 converted with astropy's constants (see :mod:`dcaf_extract.formats.torch`).
 
 Memory is bounded: blocks are evaluated and written one at a time (depth first, each
@@ -574,16 +574,17 @@ def write_torch_snapshot(
             with h5py.File(tmp, "w") as f:
                 _write_headers(f, params)
                 _write_particles(f, ptable, localnp)
-        for tmp, final in tmps:
+        if amuse_path is not None:
+            tmp = _tmp_for(amuse_path)
+            tmps.append((tmp, amuse_path))
+            write_stars(tmp, stars, time_myr=time_myr)
+        for tmp, final in tmps:  # every file complete: move them all into place
             os.replace(tmp, final)
     except BaseException:
         for tmp, _ in tmps:
             tmp.unlink(missing_ok=True)
         raise
-    written = [grid_path] + ([part_path] if part_path is not None else [])
-    if amuse_path is not None:
-        write_stars(amuse_path, stars, time_myr=time_myr)
-        written.append(amuse_path)
+    written = [final for _, final in tmps]
     log.debug("wrote %s (%d blocks, %d leaves)", grid_path, tree.n, len(tree.leaves))
     return written
 

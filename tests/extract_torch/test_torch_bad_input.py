@@ -181,3 +181,15 @@ def test_plot_files_preferred_over_checkpoints(tmp_path):
     (plots[0]).unlink()
     (plots[1]).unlink()
     assert [p.name for p in tf.find_snapshots(tmp_path)] == ["torch_hdf5_chk_0001"]
+
+
+def test_no_partial_output_when_a_file_fails(tmp_path, monkeypatch):
+    import dcaf_extract.writers.torch as wt
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(wt, "write_stars", broken)
+    with pytest.raises(OSError, match="disk full"):
+        _write(tmp_path)
+    assert list(tmp_path.iterdir()) == []
