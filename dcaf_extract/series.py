@@ -62,6 +62,7 @@ class SnapshotSeries:
         field_map=None,
         star_source="particles",
         index_dir=None,
+        engine="yt",
     ):
         """Find, check and order the snapshots in ``directory``.
 
@@ -78,6 +79,9 @@ class SnapshotSeries:
             TORCH: stars from the FLASH particle file or from the ``stars*.amuse`` files.
         index_dir : path-like, optional
             Where yt caches particle indices (default beside the snapshot if writable).
+        engine : {"yt", "h5py"}
+            How STARFORGE and TORCH fields are read: through yt (default) or straight
+            from the HDF5 files (same arrays, faster for large snapshots).
 
         Raises
         ------
@@ -97,7 +101,9 @@ class SnapshotSeries:
             paths = module.find_snapshots(directory)
             if not paths:
                 raise SnapshotError(f"{directory}: no {code} snapshots found")
-        options = {"index_dir": index_dir, "star_source": star_source}
+        if engine not in ("yt", "h5py"):
+            raise ValueError(f"engine must be 'yt' or 'h5py', got {engine!r}")
+        options = {"index_dir": index_dir, "star_source": star_source, "engine": engine}
         if field_map is not None:
             options["field_map"] = field_map
         times = np.array([_call(module.read_time_myr, p, **options) for p in paths], dtype=float)

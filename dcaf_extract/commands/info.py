@@ -25,6 +25,12 @@ def add_parser(subparsers, name, help_text):
         help="TORCH: stars from the particle files or the stars*.amuse files",
     )
     p.add_argument("--index-dir", default=None, help="where yt caches its particle indices")
+    p.add_argument(
+        "--engine",
+        choices=("yt", "h5py"),
+        default="yt",
+        help="read fields through yt (default) or straight from the HDF5 files",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=main)
     return p
@@ -119,7 +125,11 @@ def main(args):
     from ..series import SnapshotSeries
 
     series = SnapshotSeries.open(
-        args.directory, code=args.code, star_source=args.star_source, index_dir=args.index_dir
+        args.directory,
+        code=args.code,
+        star_source=args.star_source,
+        index_dir=args.index_dir,
+        engine=args.engine,
     )
     summary = summarise(series, progress=not args.json and sys.stderr.isatty())
     if args.json:

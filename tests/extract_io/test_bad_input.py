@@ -92,13 +92,15 @@ def test_count_disagrees_with_header(snapdir):
         starforge.read_snapshot(p)
 
 
-@pytest.mark.parametrize("group", ["PartType0", "PartType5"])
-def test_nan_coordinates(snapdir, group):
+@pytest.mark.parametrize(
+    ("group", "engine"), [("PartType0", "yt"), ("PartType5", "yt"), ("PartType0", "h5py")]
+)
+def test_nan_coordinates(snapdir, group, engine):
     p = snapdir / "snapshot_002.hdf5"
     with h5py.File(p, "r+") as f:
         f[f"{group}/Coordinates"][3, 1] = np.nan
     with pytest.raises(SnapshotError, match=rf"snapshot_002\.hdf5: .*{group}/Coordinates.*NaN"):
-        starforge.read_snapshot(p)
+        starforge.read_snapshot(p, engine=engine)
 
 
 def test_two_snapshots_at_the_same_time(snapdir):

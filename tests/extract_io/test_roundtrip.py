@@ -288,3 +288,22 @@ def test_large_ids_and_block_writing(tmp_path, gas_model):
     np.testing.assert_allclose(
         np.sort(snap.gas.position[:, 2]), np.sort(src.at(1.0)(0, 2500).position[:, 2]), rtol=1e-14
     )
+
+
+@pytest.mark.parametrize("layout", ["single", "multi"])
+def test_h5py_engine_equals_yt(layout, request):
+    series = request.getfixturevalue(layout)
+    path = series.paths[4]
+    a = read_cached(path)
+    b = starforge.read_snapshot(path, engine="h5py")
+    assert b.meta["engine"] == "h5py" and a.meta["engine"] == "yt"
+    assert b.time == a.time
+    for name in ("position", "mass", "density", "potential", "velocity", "smoothing_length"):
+        # same arrays, same order; unit conversions differ in the last bit
+        np.testing.assert_allclose(getattr(b.gas, name), getattr(a.gas, name), rtol=1e-14)
+    np.testing.assert_array_equal(b.stars.id, a.stars.id)
+    for name in ("position", "velocity", "mass", "formation_time"):
+        np.testing.assert_allclose(getattr(b.stars, name), getattr(a.stars, name), rtol=1e-14)
+    np.testing.assert_allclose(b.center, a.center, rtol=1e-14)
+    with pytest.raises(ValueError, match="engine must be one of"):
+        starforge.read_snapshot(path, engine="pandas")
