@@ -518,7 +518,16 @@ def read_snapshot(
         amuse_path = amuse_file_for(path)
         if not amuse_path.exists():
             raise SnapshotError(f"{path}: AMUSE star file {amuse_path.name} is missing")
-        astars, _ = read_amuse_stars(amuse_path)
+        astars, stamp = read_amuse_stars(amuse_path)
+        t_plot = read_time_myr(path)
+        if stamp is not None and not np.isclose(stamp, t_plot, rtol=1e-9, atol=1e-9):
+            log.warning(
+                "%s: timestamp %.9g Myr differs from the FLASH time %.9g Myr of %s",
+                amuse_path,
+                stamp,
+                t_plot,
+                path.name,
+            )
         tform = np.array([tform_by_tag.get(int(i), np.nan) for i in astars.id], dtype=float)
         order = np.argsort(astars.id, kind="stable")
         stars = StarData(
