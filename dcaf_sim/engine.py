@@ -47,6 +47,7 @@ __all__ = [
     "GridReport",
     "analyze_cached",
     "is_complete",
+    "job_script",
     "run_grid",
     "run_realization",
     "start_cluster",
@@ -176,6 +177,67 @@ class GridReport:
         return not self.failed and len(self.results) == self.n_tasks
 
 
+def _batch_options(
+    cluster,
+    *,
+    queue=None,
+    cores=1,
+    memory="2GB",
+    walltime=None,
+    account=None,
+    local_directory=None,
+    log_directory=None,
+    extra_prologue=(),
+):
+    """(dask-jobqueue class, its keyword arguments) for ``cluster`` "slurm" or "pbs"."""
+    cluster = str(cluster).lower()
+    try:
+        import dask_jobqueue
+    except ImportError:
+        raise ValueError(
+            f"--cluster {cluster} needs dask-jobqueue: pip install 'dcaf[hpc]'"
+        ) from None
+    classes = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster}
+    if cluster not in classes:
+        raise ValueError(f"--cluster must be one of {sorted(classes)}, got {cluster!r}")
+    if int(cores) < 1:
+        raise ValueError(f"--cores must be >= 1, got {cores}")
+    prologue = [
+        "export OMPI_ALLOW_RUN_AS_ROOT=1",
+        "export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1",
+        f"export DCAF_AMUSE_CHANNEL={os.environ.get('DCAF_AMUSE_CHANNEL', 'sockets')}",
+        *extra_prologue,
+    ]
+    kwargs = {
+        "cores": int(cores),
+        "processes": int(cores),
+        "memory": memory,
+        "python": sys.executable,
+        "job_script_prologue": prologue,
+        # dashboard on a free port (a busy 8787 leaks a socket and warns); see the log
+        "scheduler_options": {"dashboard_address": ":0"},
+    }
+    optional = {
+        "queue": queue,
+        "walltime": walltime,
+        "account": account,
+        "local_directory": local_directory,
+        "log_directory": log_directory,
+    }
+    kwargs.update({k: str(v) for k, v in optional.items() if v})
+    return classes[cluster], kwargs
+
+
+def job_script(cluster, **options):
+    """The batch job script dask-jobqueue would submit (str); options as :func:`start_cluster`."""
+    cls, kwargs = _batch_options(cluster, **options)
+    batch = cls(**kwargs)
+    try:
+        return batch.job_script()
+    finally:
+        batch.close()
+
+
 def start_cluster(
     *,
     workers=None,
@@ -211,41 +273,20 @@ def start_cluster(
         client = Client(scheduler)
         return client, client.close
     if cluster:
-        cluster = cluster.lower()
-        try:
-            import dask_jobqueue
-        except ImportError:
-            raise ValueError(
-                f"--cluster {cluster} needs dask-jobqueue: pip install 'dcaf[hpc]'"
-            ) from None
-        classes = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster}
-        if cluster not in classes:
-            raise ValueError(f"--cluster must be one of {sorted(classes)}, got {cluster!r}")
-        prologue = [
-            "export OMPI_ALLOW_RUN_AS_ROOT=1",
-            "export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1",
-            f"export DCAF_AMUSE_CHANNEL={os.environ.get('DCAF_AMUSE_CHANNEL', 'sockets')}",
-            *extra_prologue,
-        ]
-        kwargs = {
-            "cores": int(cores),
-            "processes": int(cores),
-            "memory": memory,
-            "python": sys.executable,
-            "job_script_prologue": prologue,
-        }
-        if queue:
-            kwargs["queue"] = queue
-        if walltime:
-            kwargs["walltime"] = walltime
-        if account:
-            kwargs["account"] = account
-        if local_directory:
-            kwargs["local_directory"] = str(local_directory)
-        if log_directory:
-            kwargs["log_directory"] = str(log_directory)
-        batch = classes[cluster](**kwargs)
+        cls, kwargs = _batch_options(
+            cluster,
+            queue=queue,
+            cores=cores,
+            memory=memory,
+            walltime=walltime,
+            account=account,
+            local_directory=local_directory,
+            log_directory=log_directory,
+            extra_prologue=extra_prologue,
+        )
+        batch = cls(**kwargs)
         batch.scale(jobs=int(jobs or 1))
+        log.info("dask-jobqueue %s cluster, dashboard %s", cluster, batch.dashboard_link)
         client = Client(batch)
 
         def close():

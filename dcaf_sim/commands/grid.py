@@ -59,6 +59,17 @@ def main(args):
     g = _load(args)
     if args.dry_run:
         d = g.to_dict()
+        if args.cluster:
+            from dcaf_sim import engine
+
+            d["job_script"] = engine.job_script(
+                args.cluster,
+                queue=args.queue,
+                cores=args.cores,
+                memory=args.memory,
+                walltime=args.walltime,
+                account=args.account,
+            )
         if args.json:
             json.dump(d, sys.stdout, indent=1)
             sys.stdout.write("\n")
@@ -74,6 +85,8 @@ def main(args):
                     f" pc R_pl0={m['R_pl0']:.4g} pc M0={m['M0']:.6g} Msun t_ge={m['t_ge']:g}"
                     f" t_exp={m['t_exp']:g} Myr x{m['realizations']}"
                 )
+            if args.cluster:
+                print(f"each {args.cluster} job runs:\n{d['job_script']}")
         return 0
     if not args.outdir:
         raise ValueError("-o/--outdir is required to run a grid (or use --dry-run)")

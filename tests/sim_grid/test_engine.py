@@ -135,3 +135,34 @@ def test_killed_grid_resumes_without_recomputing(tmp_path, client):
     assert sorted(started_after) == sorted({t.key for t in g.tasks()} - complete_before)
     assert all(engine.is_complete(out / t.output) for t in g.tasks())
     assert not list(out.rglob(".*.tmp")), "partial files left behind"
+
+
+@pytest.mark.parametrize("kind", ["slurm", "pbs"])
+def test_batch_job_script_exports_openmpi_root_and_uses_this_python(kind):
+    script = engine.job_script(kind, queue="q1", cores=2, memory="4GB", walltime="01:00:00")
+    assert "export OMPI_ALLOW_RUN_AS_ROOT=1" in script
+    assert "export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1" in script
+    assert "export DCAF_AMUSE_CHANNEL=sockets" in script
+    assert sys.executable in script
+    assert "--nthreads 1" in script and "--nworkers 2" in script
+    assert "q1" in script and "01:00:00" in script
+    with pytest.raises(ValueError, match="cluster"):
+        engine.job_script("lsf")
+
+
+def test_grid_on_a_running_scheduler_by_address(tmp_path, client):
+    addr = client.scheduler.address
+    other, close = engine.start_cluster(scheduler=addr)
+    try:
+        g = synthetic_grid(tmp_path / "log", 0.0, realizations=1)
+        rep = engine.run_grid(
+            g,
+            tmp_path / "out",
+            client=other,
+            task_function=engine.synthetic_task,
+            analyze=engine.synthetic_analyze,
+            progress=False,
+        )
+    finally:
+        close()
+    assert rep.ok and len(rep.computed) == 4
