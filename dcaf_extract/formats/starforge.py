@@ -559,11 +559,13 @@ def load_yt(path, *, index_dir=None):
             raise SnapshotError(
                 f"{path}: yt cannot load it ({type(exc).__name__}: {exc})"
             ) from exc
-    if type(ds).__name__ != "GizmoDataset":
-        raise SnapshotError(
-            f"{path}: yt loaded it as {type(ds).__name__}, not with its gizmo frontend "
-            "(no GIZMO_version in the Header?)"
-        )
+    kind = type(ds).__name__
+    if kind == "GadgetHDF5Dataset":
+        # GIZMO before 2021 wrote no GIZMO_version: yt takes such files for Gadget, whose
+        # reader handles the same on-disk fields and our unit_base identically
+        log.info("%s: no GIZMO_version in the Header; yt reads it as Gadget HDF5", path)
+    elif kind != "GizmoDataset":
+        raise SnapshotError(f"{path}: yt loaded it as {kind}, not as a GIZMO snapshot")
     return ds, units
 
 

@@ -307,3 +307,15 @@ def test_h5py_engine_equals_yt(layout, request):
     np.testing.assert_allclose(b.center, a.center, rtol=1e-14)
     with pytest.raises(ValueError, match="engine must be one of"):
         starforge.read_snapshot(path, engine="pandas")
+
+
+def test_old_gizmo_without_version_reads_the_same(tmp_path):
+    """Pre-2021 GIZMO files lack GIZMO_version: yt's Gadget frontend, same result."""
+    files, gas, stars = _one(tmp_path, double=True)
+    with h5py.File(files[0], "r+") as f:
+        del f["Header"].attrs["GIZMO_version"]
+    snap = starforge.read_snapshot(files[0])
+    np.testing.assert_allclose(snap.gas.position, gas.position, rtol=1e-13)
+    np.testing.assert_allclose(snap.gas.potential, gas.potential, rtol=1e-13)
+    np.testing.assert_allclose(snap.stars.mass, stars.mass, rtol=1e-13)
+    assert snap.time == pytest.approx(2.5, rel=1e-13)
