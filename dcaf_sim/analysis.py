@@ -109,10 +109,15 @@ class RunAnalysis:
     series: dict = field(default_factory=dict)
 
     def to_dict(self):
-        """One flat JSON-ready dict: the scalars plus ``times_myr`` and the series."""
+        """One flat JSON-ready dict: the scalars plus the series (lists).
+
+        A series whose name is also a scalar (v_R_kms: the value at the last
+        output) is stored as ``<name>_series``; times_myr and R_h_pc keep their names.
+        """
         out = dict(self.values)
         for k, v in self.series.items():
-            out[k] = [None if not math.isfinite(x) else float(x) for x in np.asarray(v, float)]
+            key = f"{k}_series" if k in self.values else k
+            out[key] = [None if not math.isfinite(x) else float(x) for x in np.asarray(v, float)]
         return out
 
     def to_json(self, **kwargs):

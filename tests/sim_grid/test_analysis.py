@@ -144,6 +144,9 @@ def test_analyze_cli_json_and_text(run_path, capsys):
     ):
         assert key in d, key
     assert len(d["times_myr"]) == len(d["R_h_pc"]) == len(TIMES)
+    assert isinstance(d["v_R_kms"], float) and isinstance(d["kappa_Rh_kms"], float)
+    assert len(d["v_R_kms_series"]) == len(TIMES)
+    assert d["v_R_kms_series"][-1] == pytest.approx(d["v_R_kms"], rel=1e-12)
     assert cli_main(["analyze", str(path), "--drdt-window", "5", "8"]) == 0
     text = capsys.readouterr().out
     assert "drdt_kms" in text and "5-8 Myr" in text
