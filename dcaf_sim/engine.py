@@ -58,6 +58,9 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+#: Bump when the measurements change: cached <realization>.json files are then redone.
+CACHE_VERSION = 1
+
 RESULTS_FILE = "grid_results.ecsv"
 SUMMARY_FILE = "grid_summary.ecsv"
 
@@ -107,17 +110,29 @@ def _atomic_write_text(path, text):
 
 
 def analyze_cached(run_path, analyze=None):
-    """Measurements of a complete run file, cached in ``<run>.json`` beside it."""
+    """Measurements of a complete run file, cached in ``<run>.json`` beside it.
+
+    The cache is used while it is newer than the run file and was written by the
+    same analyse function and :data:`CACHE_VERSION`.
+    """
     run_path = Path(run_path)
     cache = run_path.with_suffix(".json")
+    name = _callable_name(analyze or _default_analyze)
     if cache.is_file() and cache.stat().st_mtime >= run_path.stat().st_mtime:
         try:
-            return json.loads(cache.read_text())
+            cached = json.loads(cache.read_text())
         except ValueError:
-            pass
-    result = (analyze or _default_analyze)(run_path)
+            cached = {}
+        if cached.get("_analysis") == name and cached.get("_version") == CACHE_VERSION:
+            return cached
+    result = dict((analyze or _default_analyze)(run_path))
+    result.update(_analysis=name, _version=CACHE_VERSION)
     _atomic_write_text(cache, json.dumps(result, default=_json_default))
     return result
+
+
+def _callable_name(f):
+    return f"{getattr(f, '__module__', '?')}.{getattr(f, '__qualname__', repr(f))}"
 
 
 def _json_default(x):
@@ -417,6 +432,8 @@ def _provenance(grid, report):
 
 def _scalar_items(measurements):
     for k, v in measurements.items():
+        if k.startswith("_"):
+            continue
         if isinstance(v, bool):
             yield k, float(v)
         elif isinstance(v, int | float) and not isinstance(v, bool):

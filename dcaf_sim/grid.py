@@ -377,6 +377,8 @@ def benchmark_model(path, *, name=None, realizations=1, t_end=25.0, base_dir=Non
     p["M_cl"] = p["M_star"] / p["SFE"]
     p["R_cl"] = float("nan")
     p["R_pl_star"] = float(row.get("R_pl_star", p["eta_r"] * p["R_pl0"]))
+    if math.isfinite(float(row.get("f_cal", math.nan))):
+        p["f_cal"] = float(row["f_cal"])  # the calibration shell the fit used
     p["source"] = str(path)
     label = name or (path.name if path.is_dir() else path.parent.name)
     return Model(
@@ -422,6 +424,7 @@ def run_config(model, realization, seed, *, overrides=None, dt_output=0.25):
             "t_exp": p["t_exp"],
             "F_ret_max": p["F_ret_max"],
             "t_ff": p["t_ff"],
+            **({"f_cal": p["f_cal"]} if "f_cal" in p else {}),
         },
         "stars": {
             "start": "gradual",

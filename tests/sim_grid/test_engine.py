@@ -62,6 +62,16 @@ def test_grid_runs_writes_tables_and_skips_complete(tmp_path, client):
     )
     assert rep2.ok and not rep2.computed and len(rep2.skipped) == 8
     assert _lines(log).count("start") == 8
+    # the cached measurements belong to their analyse function: another one recomputes
+    path = tmp_path / "out" / g.tasks()[0].output
+    again = engine.analyze_cached(path, engine.synthetic_analyze)
+    assert again["value"] == pytest.approx(res["value"][0])
+    other = engine.analyze_cached(path, _other_analyze)
+    assert other["value"] == -1.0 and "seed_mod" not in other
+
+
+def _other_analyze(path):
+    return {"value": -1.0}
 
 
 def test_failing_task_is_retried_then_reported(tmp_path, client):

@@ -152,6 +152,7 @@ def test_benchmark_model_from_extraction_outdir(tmp_path):
         "M0": 4000.0,
         "R_pl_star": 1.1,
         "sigma0": 1.0,
+        "f_cal": 0.2,
         "kappa_sigma": 1.5,
         "eta_r": 0.4,
         "eta_sigma": 0.25,
@@ -164,6 +165,11 @@ def test_benchmark_model_from_extraction_outdir(tmp_path):
     assert m.name == "sf"
     assert m.params["M0"] == 4000.0 and m.params["R_pl0"] == 3.0
     assert m.params["t_exp"] == 1.2 and m.params["R_pl_star"] == 1.1
+    task = grid.load_grid(f).tasks()[1]
+    assert task.output == "runs/sf/001.h5"
+    assert task.config["gas"]["f_cal"] == 0.2
+    config = pytest.importorskip("dcaf_sim.config")
+    assert config.RunConfig.from_dict(task.config).to_dict()["gas"]["f_cal"] == 0.2
 
 
 def test_dry_run_json_cli(capsys):
