@@ -20,8 +20,9 @@ and writes its RUN.h5 (:mod:`dcaf_sim.runfile`). One step of the loop:
    leapfrog half kick and reads v_birth at every synchronised output.
 3. Steps and outputs: outputs at a fixed cadence dt_output (a power of two);
    the Bridge step of each output interval is fixed or chosen by
-   :func:`dcaf_sim.timesteps.bridge_step` from the background alone (a power
-   of two <= dt_output, so outputs fall on step boundaries).
+   :func:`dcaf_sim.timesteps.bridge_step` from the background and the
+   planned stars' crossing time (a power of two <= dt_output, so outputs fall
+   on step boundaries).
 
 Energy budget (Msun (km/s)^2, /energy in RUN.h5), at every output:
 kinetic T and stellar potential W (softened, from the code), gas potential
@@ -46,7 +47,7 @@ velocities in float64, exactly as written), with its internal clock at zero.
 A run resumed from its last checkpoint therefore repeats exactly what the
 uninterrupted run did after that checkpoint: the result is identical, not
 just close (the BirthPlan is regenerated from the seed, the Bridge steps
-depend on the background only). Ctrl-C writes the outputs finished so far
+depend on the background and the BirthPlan only). Ctrl-C writes the outputs finished so far
 with a checkpoint at the last one; resuming from such a mid-segment point
 gives a result that agrees with the uninterrupted run only to the chaos of
 the N-body problem.
@@ -160,9 +161,11 @@ class Schedule:
         return self.dt_bridge.size
 
 
-def make_schedule(config, background, t_birth):
-    """The :class:`Schedule` of a run (depends on the config and background only)."""
+def make_schedule(config, background, plan):
+    """The :class:`Schedule` of a run (depends on the config, background and BirthPlan)."""
     r = config.run
+    t_birth = plan.t_birth
+    t_cross = timesteps.crossing_time(plan.mass, plan.position, plan.velocity)
     n_out = r.n_outputs
     times = np.arange(n_out + 1) * r.dt_output
     if r.dt_bridge == "auto":
@@ -175,6 +178,7 @@ def make_schedule(config, background, t_birth):
                     eta=r.eta_bridge,
                     dt_min=r.dt_bridge_min,
                     dt_max=r.bridge_max,
+                    t_cross=t_cross,
                 )
                 for k in range(n_out)
             ]
@@ -297,7 +301,7 @@ class _Run:
         self.stop_after = stop_after_outputs
         self.background = make_background(config.gas)
         self.plan = make_birth_plan(config, self.background)
-        self.schedule = make_schedule(config, self.background, self.plan.t_birth)
+        self.schedule = make_schedule(config, self.background, self.plan)
         self.eps = config.run.softening_pc
         gas0 = float(self.background.mass(0.0))
         self.mass_scale = self.plan.total_mass + gas0

@@ -11,21 +11,26 @@ evolve synchronised; PeTar's tree step ``dt_soft`` is :func:`nbody_step`.
 The rule ("auto")
 -----------------
 For each output interval [t_a, t_b] the Bridge step is chosen from the
-background alone (so a restart chooses the same step):
+background and from the planned stars (both known before the run, so a
+restart chooses the same steps):
 
     t_dyn(t)   = sqrt(R_pl^3 / (G M_pl))        (1 / the orbital frequency in
                                                  the Plummer core; inf without gas)
     t_scale(t) = background.timescale(t)        (shortest of R/|dR/dt|, M/|dM/dt|)
-    dt         = 2^floor(log2(eta * min(t_dyn, sqrt(t_dyn * t_scale))))
+    t_cross    = R_h / sigma_1D of the stars of the BirthPlan (all of them, at
+                 their birth positions and velocities; counts while M_pl > 0)
+    dt         = 2^floor(log2(eta * min(t_dyn, sqrt(t_dyn * t_scale), t_cross)))
 
 minimised over ``n_samples`` times in [t_a, t_b] (and just after each
 breakpoint of the background inside it), then clipped to [dt_min, dt_max].
 Reasoning: the leading errors of a kick-drift-kick splitting in a potential
 with orbital frequency omega = 1/t_dyn that changes on a timescale tau are of
 relative size (omega dt)^2 and omega dt^2 / tau; both stay below eta^2 with
-this dt. When the gas disperses, t_dyn grows without bound and dt reaches
-dt_max. The gas mass is what the Bridge integrates; the stars' mutual forces
-are inside the N-body code and need no Bridge resolution.
+this dt. The stars' mutual forces are inside the N-body code, but the
+splitting error also contains the commutator of the gas kick with the stars'
+own motion, of relative size (dt / t_cross)^2: so the step resolves the
+stars' crossing time as long as there is gas. Without gas (M_pl = 0) dt
+reaches dt_max.
 
 Defaults: eta = 0.1 (:data:`DEFAULT_ETA`), dt_min = 2^-12 Myr, dt_max = the
 output cadence. For the grid's t_ff = 1 Myr models this gives 1/64 Myr at the
@@ -42,6 +47,7 @@ import numpy as np
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN, MYR_PER_PC_PER_KMS
 
 __all__ = [
+    "crossing_time",
     "DEFAULT_ETA",
     "DEFAULT_DT_MIN",
     "DEFAULT_NBODY_RATIO",
@@ -109,6 +115,7 @@ def bridge_step(
     eta=DEFAULT_ETA,
     dt_min=DEFAULT_DT_MIN,
     dt_max,
+    t_cross=math.inf,
     n_samples=17,
 ):
     """The Bridge step (Myr, a power of two) for the interval [t_start, t_stop].
@@ -124,13 +131,16 @@ def bridge_step(
         Accuracy parameter (> 0).
     dt_min, dt_max : float
         Bounds, powers of two in Myr, dt_min <= dt_max.
+    t_cross : float
+        Crossing time of the stars, Myr (inf: not constrained); it applies at
+        the sampled times where the gas mass is positive.
     n_samples : int
         Number of equally spaced times sampled in the interval.
 
     Returns
     -------
     float
-        2^floor(log2(eta min(t_dyn, sqrt(t_dyn t_scale)))) clipped to
+        2^floor(log2(eta min(t_dyn, sqrt(t_dyn t_scale), t_cross))) clipped to
         [dt_min, dt_max] (module docstring).
     """
     if not eta > 0:
@@ -144,12 +154,14 @@ def bridge_step(
         if t_start <= b < t_stop:
             times.append(float(np.nextafter(b, np.inf)))
     times = np.asarray(times)
-    t_dyn = np.asarray(dynamical_time(background.mass(times), background.scale_radius(times)))
+    mass = np.asarray(background.mass(times), dtype=float)
+    t_dyn = np.asarray(dynamical_time(mass, background.scale_radius(times)))
     t_scale = np.asarray(background.timescale(times), dtype=float)
     with np.errstate(invalid="ignore"):
         mixed = np.sqrt(t_dyn * t_scale)
     mixed = np.where(np.isnan(mixed), np.inf, mixed)  # 0 * inf: no gas, no constraint
-    limit = float(np.min(np.minimum(t_dyn, mixed)))
+    stars = np.where(mass > 0, float(t_cross), np.inf)
+    limit = float(np.min(np.minimum(np.minimum(t_dyn, mixed), stars)))
     if not math.isfinite(limit):
         return dt_max
     if limit <= 0:
@@ -163,3 +175,26 @@ def nbody_step(dt_bridge, ratio=DEFAULT_NBODY_RATIO):
     if not (isinstance(ratio, int | np.integer) and ratio >= 1 and is_power_of_two(ratio)):
         raise ValueError(f"ratio must be a positive integer power of two, got {ratio!r}")
     return float(dt_bridge) / int(ratio)
+
+
+def crossing_time(mass, position, velocity):
+    """R_h / sigma_1D (Myr) of stars about their centre of mass; inf for < 2 stars.
+
+    Parameters
+    ----------
+    mass : (n,) Msun; position : (n, 3) pc; velocity : (n, 3) km/s
+    """
+    m = np.asarray(mass, dtype=float)
+    if m.size < 2:
+        return math.inf
+    x = np.asarray(position, dtype=float)
+    v = np.asarray(velocity, dtype=float)
+    r = np.linalg.norm(x - np.average(x, axis=0, weights=m), axis=1)
+    order = np.argsort(r)
+    cum = np.cumsum(m[order]) / m.sum()
+    r_h = float(np.interp(0.5, cum, r[order]))
+    dv = v - np.average(v, axis=0, weights=m)
+    sigma = math.sqrt(float(np.average(np.sum(dv * dv, axis=1), weights=m)) / 3.0)
+    if sigma == 0.0 or r_h == 0.0:
+        return math.inf
+    return MYR_PER_PC_PER_KMS * r_h / sigma

@@ -77,3 +77,16 @@ def test_nbody_step():
     assert ts.nbody_step(2.0**-6, 4) == 2.0**-8
     with pytest.raises(ValueError, match="ratio"):
         ts.nbody_step(2.0**-6, 3)
+
+
+def test_stars_crossing_time_limits_the_step_while_there_is_gas():
+    # two stars at +-1 pc with +-1 km/s along z: R_h = 1 pc, sigma_1D = 1/sqrt(3) km/s
+    m = np.array([1.0, 1.0])
+    x = np.array([[1.0, 0, 0], [-1.0, 0, 0]])
+    v = np.array([[0, 0, 1.0], [0, 0, -1.0]])
+    t_cross = ts.crossing_time(m, x, v)
+    assert t_cross == pytest.approx(0.9777922216807892 * math.sqrt(3.0), rel=1e-12)
+    assert ts.crossing_time(m[:1], x[:1], v[:1]) == math.inf
+    gas = StaticPlummer(1.0, 100.0)  # negligible, slow gas: t_dyn ~ 1.5e4 Myr
+    assert ts.bridge_step(gas, 0, 1, dt_max=1.0, t_cross=0.5) == ts.floor_power_of_two(0.05)
+    assert ts.bridge_step(StaticPlummer(0.0, 1.0), 0, 1, dt_max=1.0, t_cross=0.5) == 1.0
