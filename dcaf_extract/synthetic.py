@@ -39,12 +39,16 @@ from .snapshot import GasData, StarData
 
 __all__ = [
     "LAYOUTS",
+    "STAR_ID_OFFSET",
+    "TORCH_BOX_SCALE_RADII",
+    "TORCH_CELLS_PER_SCALE",
     "TRUTH_FILE",
     "BirthRecords",
     "PlummerGasSource",
     "StarFormation",
     "StaticPlummerGas",
     "SyntheticSeries",
+    "benchmark_gas",
     "default_times",
     "sample_births",
     "sample_sinks",
@@ -653,13 +657,13 @@ def _write_all(
     return rel
 
 
-# the default gas model of the CLI: a benchmark-like cloud
 def benchmark_gas(**overrides):
-    """A benchmark-like TwoPhaseGasModel (M0 1.4e4 Msun, R_pl0 5 pc, t_ge 4 Myr, t_exp
-    2 Myr, F_ret_max 2.2, t0 1 Myr), with keyword overrides."""
+    """A benchmark-like TwoPhaseGasModel, with keyword overrides.
+
+    M0 = 1.4e4 Msun, R_pl0 = 5 pc, F_ret_max = 2.2, t_exp = 2 Myr, and on the simulation
+    clock t0 = 1 Myr, t_ge = 5 Myr (gas expulsion 4 Myr after the first star); the
+    defaults of ``dcaf-extract synth``.
+    """
     params = {"M0": 1.4e4, "R_pl0": 5.0, "t_ge": 5.0, "F_ret_max": 2.2, "t_exp": 2.0, "t0": 1.0}
     params.update(overrides)
     return TwoPhaseGasModel(**params)
-
-
-__all__ += ["benchmark_gas"]
