@@ -319,3 +319,27 @@ def test_old_gizmo_without_version_reads_the_same(tmp_path):
     np.testing.assert_allclose(snap.gas.potential, gas.potential, rtol=1e-13)
     np.testing.assert_allclose(snap.stars.mass, stars.mass, rtol=1e-13)
     assert snap.time == pytest.approx(2.5, rel=1e-13)
+
+
+def test_writer_memory_is_bounded_by_blocks(tmp_path, gas_model):
+    """The writer asks the gas source for at most block_size particles at a time."""
+    src = synthetic.PlummerGasSource(gas_model, 5000, 2, center=(100.0, 100.0, 100.0))
+    block = src.at(2.0)
+    asked = []
+
+    def spy(start, stop):
+        asked.append(stop - start)
+        return block(start, stop)
+
+    write_starforge_snapshot(
+        tmp_path,
+        1,
+        time_myr=2.0,
+        gas=spy,
+        n_gas=5000,
+        stars=StarData.empty(),
+        box_size_pc=200.0,
+        n_files=3,
+        block_size=1024,
+    )
+    assert max(asked) <= 1024 and sum(asked) == 5000
