@@ -131,10 +131,21 @@ def load_table(path):
 
 
 def _series_from_json(d):
+    """The time series of an analysis JSON (``RunAnalysis.to_dict``).
+
+    A series sharing its name with a scalar is stored there as ``<name>_series``; it is
+    returned under ``<name>``, as in :attr:`RunAnalysis.series`.
+    """
+    times = d.get("times_myr")
+    n = len(times) if isinstance(times, list) else None
     out = {}
     for k, v in d.items():
-        if isinstance(v, list) and v and all(isinstance(x, int | float) or x is None for x in v):
-            out[k] = np.array([np.nan if x is None else x for x in v], dtype=float)
+        if not (isinstance(v, list) and all(isinstance(x, int | float) or x is None for x in v)):
+            continue
+        if n is not None and len(v) != n:
+            continue  # e.g. drdt_window_myr
+        name = k[: -len("_series")] if k.endswith("_series") and k[:-7] in d else k
+        out[name] = np.array([np.nan if x is None else x for x in v], dtype=float)
     return out
 
 
@@ -815,12 +826,14 @@ def plot_expansion_rates(grid, *, benchmarks=None):
 # --------------------------------------------------------------------------- Fig. 8
 
 
-def _end_values(table, curves):
-    """Per summary row: mean and std over realizations of a series' value at the last output.
+def _end_values(table, curves, key):
+    """Per summary row: mean and std over realizations of ``key`` at the last output.
 
-    From the time series (not the summary columns: the end values are the series' last
-    points, and this keeps working when a table lacks the scalar column).
+    The table's ``<key>_mean``/``_std`` (or ``<key>``) columns when it has them, else the
+    last points of the realization-mean time series.
     """
+    if _has(table, f"{key}_mean") or _has(table, key):
+        return _measured(table, key)
     mean = np.full(_n_rows(table), np.nan)
     std = np.full(_n_rows(table), np.nan)
     for i, model in enumerate(str(m) for m in table["model"]):
@@ -872,7 +885,7 @@ def plot_expansion_diagnostics(grid, *, benchmarks=None, projected=False, cmap="
     for row, key in enumerate(keys):
         ax_l, ax_r = axes[row]
         curves = model_series(grid, key, time_key="times_tff")
-        y, yerr = _end_values(table, curves)
+        y, yerr = _end_values(table, curves, key)
         for i, model in enumerate(str(m) for m in table["model"]):
             b = bound[model]
             color = cm(norm(b)) if np.isfinite(b) else "0.5"
