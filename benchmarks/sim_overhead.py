@@ -88,6 +88,7 @@ if case == "bare":
         e0 = code.kinetic_energy() + code.potential_energy()
         code.evolve(cfg.run.t_end)
         e1 = code.kinetic_energy() + code.potential_energy()
+        result["steps"] = code.step_count()
     result["energy_error"] = abs(e1 / e0 - 1.0)
     result["n"] = len(plan)
 else:
@@ -98,6 +99,7 @@ else:
     result["energy_error"] = float(abs(data.energy["total_error"]).max())
     result["n"] = int(len(data.snapshot(-1)["id"]))
     result["dt_bridge"] = sorted({float(x) for x in data.steps["dt_bridge"]})
+    result["steps"] = int(data.attrs.get("nbody_steps", 0))
 result["wall"] = time.perf_counter() - t0
 time.sleep(0.1)
 _stop.set()
@@ -186,7 +188,8 @@ def main(argv=None):
             res = {case: _measure(cfg, case, channel, tmp) for case, cfg in cases.items()}
             for case, r in res.items():
                 cpu = (r["user"] + r["sys"]) / (res["bare"]["user"] + res["bare"]["sys"])
-                rows.append((channel, case, r, r["wall"] / res["bare"]["wall"], cpu))
+                per_step = cpu * res["bare"]["steps"] / r["steps"]
+                rows.append((channel, case, r, r["wall"] / res["bare"]["wall"], cpu, per_step))
     lines = [
         f"The same N = {args.n} Kroupa stars in every case (seed {args.seed}, {m_star:.0f} Msun, "
         f"an isolated virialised Plummer of virial radius 1 pc); `dcaf` adds a static Plummer "
@@ -197,14 +200,15 @@ def main(argv=None):
         f"--n {args.n} --t-end {args.t_end:g}`.",
         "",
         "| channel | case | Bridge step (Myr) | wall (s) | wall / bare | user CPU (s) | "
-        "system CPU (s) | CPU / bare | max energy error |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "system CPU (s) | CPU / bare | ph4 steps | CPU per step / bare | max energy error |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for channel, case, r, ratio, cpu in rows:
+    for channel, case, r, ratio, cpu, per_step in rows:
         dt = ", ".join(f"1/{round(1 / x)}" for x in r.get("dt_bridge", [])) or "-"
         lines.append(
             f"| {channel} | {case} | {dt} | {r['wall']:.2f} | {ratio:.2f}x | {r['user']:.2f} | "
-            f"{r['sys']:.2f} | {cpu:.2f}x | {r['energy_error']:.1e} |"
+            f"{r['sys']:.2f} | {cpu:.2f}x | {r['steps']} | {per_step:.2f}x | "
+            f"{r['energy_error']:.1e} |"
         )
     table = "\n".join(lines)
     print(table)

@@ -307,6 +307,7 @@ class _Run:
         self.mass_scale = self.plan.total_mass + gas0
         self.integrator = None
         self.state = None
+        self.nbody_steps = 0  # N-body steps of this process (diagnostic; not resumed)
         self._kick_factor = None
         r = config.run
         if r.integrator == "petar":
@@ -530,6 +531,8 @@ class _Run:
     def flush(self, outputs, steps, *, checkpoint):
         complete = self.state.index >= self.schedule.n_outputs
         attrs = {"integrator_parameters": self.integrator_parameters}
+        if self.nbody_steps:
+            attrs["nbody_steps"] = int(self.nbody_steps)
         runfile.append_outputs(
             self.path,
             outputs,
@@ -596,9 +599,18 @@ class _Run:
             raise
         finally:
             if self.integrator is not None:
+                self._count_steps()
                 self.integrator.stop()
                 self.integrator = None
         self.flush(outputs, steps, checkpoint=True)
+
+    def _count_steps(self):
+        try:
+            n = self.integrator.step_count()
+        except Exception:  # a diagnostic only; never lose a run over it
+            n = None
+        if n is not None:
+            self.nbody_steps += n
 
     def _after_output(self, k, bar):
         bar.update(1)

@@ -204,6 +204,10 @@ class Integrator(abc.ABC):
         if velocity is not None:
             self.code.particles.velocity = np.asarray(velocity, dtype=float) | units.kms
 
+    def step_count(self):
+        """Number of N-body steps the code has taken, or None if it does not say."""
+        return None
+
     def kinetic_energy(self):
         """Kinetic energy of the stars, Msun (km/s)^2."""
         return self._energy(self.code.kinetic_energy) if self.n_stars else 0.0
@@ -241,10 +245,12 @@ class ExactTimeView:
     """An AMUSE code whose ``evolve_model`` passes the time in N-body units, exactly.
 
     AMUSE converts a time in Myr to the code's units through seconds, which
-    is off by one ulp (0.375 Myr arrives as 0.37499999999999994): the end of
-    every Bridge drift would then miss the block-timestep grid. With the 1-Myr
-    converter the value in Myr IS the N-body time, so this view sends
-    ``t.value_in(Myr) | nbody_system.time``. Everything else is delegated.
+    is off by one ulp (0.375 Myr arrives as 0.37499999999999994), so a code
+    asked for t would be asked for a time just off its block-timestep grid.
+    With the 1-Myr converter the value in Myr IS the N-body time, so this view
+    sends ``t.value_in(Myr) | nbody_system.time``. (Measured: ph4 itself takes
+    the same number of steps either way, it lands on the grid time; the view
+    keeps the contract exact for any code.) Everything else is delegated.
     """
 
     def __init__(self, code):

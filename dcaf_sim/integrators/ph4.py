@@ -81,6 +81,10 @@ class Ph4Integrator(Integrator):
             raise
         self.code = code
 
+    def step_count(self):
+        """ph4's total_steps counter (block steps of individual particles)."""
+        return int(self.code.parameters.total_steps)
+
     def parameters(self):
         """Converter units, softening and ph4 settings (JSON-able)."""
         return {
