@@ -1,8 +1,8 @@
 """Cost of one paper-grid realization per t_ff column and SFE row; projected core-hours.
 
 Each realization runs in its own subprocess (dcaf_sim.run.run_model, ph4, sockets
-channel); wall time and CPU time (user + sys of the process and its AMUSE worker,
-from os.wait4) are recorded. ``--jobs 2`` runs two side by side, as a grid on this
+channel); wall time and CPU time (user + sys of the process and of its AMUSE worker,
+polled with psutil) are recorded. ``--jobs 2`` runs two side by side, as a grid on this
 2-core machine would.
 
     .venv/bin/python benchmarks/grid_cost.py -o /tmp/grid_cost --jobs 2
@@ -13,13 +13,15 @@ other parameters (F_ret,max, t_exp/t_ff) at their middle values.
 """
 
 import argparse
+import contextlib
 import json
-import os
 import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+import psutil
 
 from dcaf_sim import grid
 
@@ -47,10 +49,19 @@ def run_one(task, outdir):
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
     )
-    _, status, usage = os.wait4(proc.pid, 0)
+    # CPU time of the run's Python process and of its AMUSE worker (a grandchild that
+    # nobody waits for, so wait4/getrusage miss it): poll both, keep the last value seen
+    root = psutil.Process(proc.pid)
+    seen = {}
+    while proc.poll() is None:
+        with contextlib.suppress(psutil.Error):
+            for p in [root, *root.children(recursive=True)]:
+                with contextlib.suppress(psutil.Error):
+                    t = p.cpu_times()
+                    seen[(p.pid, p.create_time())] = (p.name(), t.user + t.system)
+        time.sleep(0.2)
     wall = time.perf_counter() - t0
     err = proc.stderr.read().decode()[-500:]
-    proc.returncode = os.waitstatus_to_exitcode(status)
     from dcaf_sim.analysis import analyze_run
 
     a = analyze_run(path).values if proc.returncode == 0 else {}
@@ -59,12 +70,14 @@ def run_one(task, outdir):
         "SFE": task.params["SFE"],
         "t_ff": task.params["t_ff"],
         "wall_s": wall,
-        "cpu_s": usage.ru_utime + usage.ru_stime,
+        "cpu_s": sum(c for _, c in seen.values()),
+        "cpu_by_process": sorted(f"{n}: {c:.1f}" for n, c in seen.values()),
         "returncode": proc.returncode,
         "stderr": err if proc.returncode else "",
         "energy_error_max": a.get("energy_error_max"),
         "drdt_kms": a.get("drdt_kms"),
         "bound_fraction": a.get("bound_fraction"),
+        "N_final": a.get("N_final"),
     }
 
 
