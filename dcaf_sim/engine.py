@@ -28,6 +28,7 @@ workers inside Dask workers must use the ``sockets`` channel (FACTS), which
 :mod:`dcaf_sim.amuse_env` makes the default.
 """
 
+import contextlib
 import datetime
 import json
 import logging
@@ -354,12 +355,57 @@ def run_grid(
     Returns
     -------
     GridReport
+
+    Raises
+    ------
+    OSError
+        If another engine holds ``OUTDIR/grid.lock``.
     """
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    with _outdir_lock(outdir):
+        return _run_grid(
+            grid,
+            outdir,
+            client=client,
+            task_function=task_function,
+            analyze=analyze,
+            retries=retries,
+            progress=progress,
+            only=only,
+        )
+
+
+@contextlib.contextmanager
+def _outdir_lock(outdir):
+    """Hold OUTDIR/grid.lock (flock) so that two engines never run the same realizations."""
+    import fcntl
+
+    path = Path(outdir) / "grid.lock"
+    fh = open(path, "a+")  # held for the whole grid
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            holder = fh.read().strip() or "another process"
+            raise OSError(
+                f"{outdir} is in use by another dcaf-sim grid ({holder}; lock file {path}); "
+                "wait for it or use another -o"
+            ) from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
+        fh.flush()
+        yield
+    finally:
+        fh.close()
+
+
+def _run_grid(grid, outdir, *, client, task_function, analyze, retries, progress, only):
     from distributed import as_completed
 
     t0 = time.perf_counter()
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
     tasks = grid.tasks()
     if only is not None:
         only = set(only)

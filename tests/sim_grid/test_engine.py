@@ -176,3 +176,10 @@ def test_grid_on_a_running_scheduler_by_address(tmp_path, client):
     finally:
         close()
     assert rep.ok and len(rep.computed) == 4
+
+
+def test_two_engines_cannot_share_an_outdir(tmp_path):
+    g = synthetic_grid(tmp_path / "log", 0.0, realizations=1)
+    with engine._outdir_lock(tmp_path), pytest.raises(OSError, match="in use by another"):
+        engine.run_grid(g, tmp_path, client=None, task_function=engine.synthetic_task)
+    assert not (tmp_path / "runs").exists()
