@@ -142,9 +142,9 @@ def _write_stars(path, n, seed):
     return plan.total_mass
 
 
-def _measure(cfg, case, channel, workdir):
+def _measure(cfg, case, channel, workdir, name):
     env = dict(os.environ, DCAF_AMUSE_CHANNEL=channel)
-    out = Path(workdir) / f"{case}-{channel}.h5"
+    out = Path(workdir) / f"{name}-{channel}.h5"
     t0 = time.perf_counter()
     proc = subprocess.run(
         [sys.executable, "-c", CHILD, json.dumps(cfg), case, str(out)],
@@ -170,6 +170,11 @@ def main(argv=None):
     p.add_argument("--sfe", type=float, default=0.5, help="M_star / (M_star + M_gas)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--channels", default="sockets,mpi")
+    p.add_argument(
+        "--fixed-steps",
+        default="0.0625,0.00390625",
+        help="extra `dcaf` cases with these fixed Bridge steps (Myr), first channel only",
+    )
     p.add_argument("--write-docs", action="store_true")
     args = p.parse_args(argv)
 
@@ -184,8 +189,17 @@ def main(argv=None):
             "dcaf-nogas": _config(births, args.t_end, 0.0, args.seed),
             "dcaf": _config(births, args.t_end, m_gas, args.seed),
         }
-        for channel in args.channels.split(","):
-            res = {case: _measure(cfg, case, channel, tmp) for case, cfg in cases.items()}
+        for i, channel in enumerate(args.channels.split(",")):
+            todo = dict(cases)
+            if i == 0 and args.fixed_steps:
+                for dt in args.fixed_steps.split(","):
+                    cfg = _config(births, args.t_end, m_gas, args.seed)
+                    cfg["run"]["dt_bridge"] = float(dt)
+                    todo[f"dcaf, fixed step 1/{round(1 / float(dt))}"] = cfg
+            res = {
+                case: _measure(cfg, "bare" if case == "bare" else "dcaf", channel, tmp, f"c{j}")
+                for j, (case, cfg) in enumerate(todo.items())
+            }
             for case, r in res.items():
                 cpu = (r["user"] + r["sys"]) / (res["bare"]["user"] + res["bare"]["sys"])
                 per_step = cpu * res["bare"]["steps"] / r["steps"]
@@ -210,6 +224,20 @@ def main(argv=None):
             f"{r['sys']:.2f} | {cpu:.2f}x | {r['steps']} | {per_step:.2f}x | "
             f"{r['energy_error']:.1e} |"
         )
+    bare = next(r for ch, case, r, *_ in rows if case == "bare")
+    full = next(row for row in rows if row[1] == "dcaf")
+    lines += [
+        "",
+        f"Reading it: the framework itself (`dcaf-nogas`: stepping, outputs, energy budget, "
+        f"checkpoint) costs {rows[1][4]:.2f}x the bare CPU. With the gas (`dcaf`, "
+        f"{full[4]:.2f}x CPU with {full[0]}), ph4 takes {full[2]['steps'] / bare['steps']:.2f}x "
+        f"the steps of the bare run because the same stars sit in a potential twice as deep "
+        f"(physics, not overhead), and each step costs {full[5]:.2f}x: the kicks, each of which "
+        f"makes ph4 recommit (all forces again, all timesteps reset to initial_timestep_fac of "
+        f"their natural value; FACTS.md). The fixed-step rows show how that part scales with "
+        f"the number of kicks: the Bridge step is the lever, and the step rule "
+        f"(dcaf_sim.timesteps) chooses the largest one the convergence test accepts.",
+    ]
     table = "\n".join(lines)
     print(table)
     if args.write_docs:
@@ -220,9 +248,7 @@ def main(argv=None):
 def _write_docs(table):
     path = ROOT / "docs" / "benchmarks.md"
     text = path.read_text() if path.exists() else "# Benchmarks\n"
-    notes_file = ROOT / "benchmarks" / "sim_overhead_notes.md"
-    notes = notes_file.read_text().strip() + "\n\n" if notes_file.exists() else ""
-    section = f"{HEADING}\n\n{notes}{table}\n"
+    section = f"{HEADING}\n\nWritten by `benchmarks/sim_overhead.py --write-docs`.\n\n{table}\n"
     start = text.find(HEADING)
     if start < 0:
         text = text.rstrip("\n") + "\n\n" + section
