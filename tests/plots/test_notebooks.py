@@ -1,0 +1,73 @@
+"""Every figure notebook executes in quick mode on the fixture's demo-layout outputs."""
+
+import importlib.util
+from pathlib import Path
+
+import nbformat
+import pytest
+
+NOTEBOOK_DIR = Path(__file__).resolve().parents[2] / "notebooks"
+
+
+def _generator():
+    spec = importlib.util.spec_from_file_location(
+        "make_notebooks", NOTEBOOK_DIR / "make_notebooks.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+GEN = _generator()
+SPECS = {s["file"]: s for s in GEN.NOTEBOOKS}
+EXTRACT_ONLY = {"01_retention.ipynb", "02_gas_profiles.ipynb", "03_birth_profiles.ipynb"}
+
+
+def test_committed_notebooks_match_the_generator():
+    files = sorted(p.name for p in NOTEBOOK_DIR.glob("*.ipynb"))
+    assert files == sorted(SPECS) and len(files) == 10
+    for name, spec in SPECS.items():
+        committed = nbformat.read(NOTEBOOK_DIR / name, as_version=4)
+        nbformat.validate(committed)
+        assert [c.source for c in committed.cells] == [c.source for c in GEN.build(spec).cells]
+        params = committed.cells[1]
+        assert "parameters" in params.metadata["tags"]
+        assert 'DATA = Path(os.environ.get("DCAF_DATA", "../demo_output"))' in params.source
+        assert 'MODE = os.environ.get("DCAF_MODE", "quick")' in params.source
+        assert not any(c.get("outputs") for c in committed.cells if c.cell_type == "code")
+
+
+def _execute(name, data, monkeypatch):
+    from nbclient import NotebookClient
+
+    monkeypatch.setenv("DCAF_DATA", str(data))
+    monkeypatch.setenv("DCAF_MODE", "quick")
+    monkeypatch.delenv("DCAF_FIGURES", raising=False)
+    nb = nbformat.read(NOTEBOOK_DIR / name, as_version=4)
+    NotebookClient(
+        nb,
+        timeout=300,
+        kernel_name="python3",
+        resources={"metadata": {"path": str(NOTEBOOK_DIR)}},
+    ).execute()
+    png = data / "figures" / SPECS[name]["png"]
+    assert png.is_file(), f"{name} did not write {png}"
+    head = png.read_bytes()[:8]
+    assert head == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    assert any(
+        o.get("output_type") == "display_data" and "image/png" in o["data"] for o in outputs
+    )
+    assert any(f"wrote {png}" in o.get("text", "") for o in outputs)
+
+
+@pytest.mark.parametrize("name", sorted(EXTRACT_ONLY))
+def test_extract_notebook_quick(name, extract_data, monkeypatch):
+    paths, _ = extract_data
+    _execute(name, paths["extract"].parent, monkeypatch)
+
+
+@pytest.mark.amuse
+@pytest.mark.parametrize("name", sorted(set(SPECS) - EXTRACT_ONLY))
+def test_sim_notebook_quick(name, demo_data, monkeypatch):
+    _execute(name, demo_data["grid"].parent, monkeypatch)
