@@ -436,6 +436,7 @@ class _Run:
         err = (total - self.state.e_added - self.state.work) / scale if scale > 0 else 0.0
         self.state.position, self.state.velocity = pos, vel
         self.state.index, self.state.time = index, t
+        self._committed = self._checkpoint_now()
         return {
             "index": index,
             "time_myr": t,
@@ -458,6 +459,10 @@ class _Run:
         }
 
     def checkpoint(self):
+        """The restart record of the last output (not of the live, mid-step counters)."""
+        return self._committed
+
+    def _checkpoint_now(self):
         s = self.state
         return {
             "time_myr": s.time,

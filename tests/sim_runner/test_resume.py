@@ -120,3 +120,35 @@ def test_other_config_or_file_is_refused(tmp_path, reference):
         run_model(_config(), other)
     with h5py.File(other) as f:
         assert dict(f.attrs) == {"x": 1}
+
+
+def test_ctrl_c_mid_step_checkpoints_the_last_output(tmp_path, reference, monkeypatch):
+    """KeyboardInterrupt inside a Bridge step: the checkpoint is the last finished output."""
+    from dcaf_sim import run as run_module
+
+    calls = {"n": 0}
+    original = run_module._StepHook.evolve_model
+
+    def interrupting(self, tend, timestep=None):
+        calls["n"] += 1
+        original(self, tend, timestep)
+        if calls["n"] == 10:  # mid-interval, after the hook booked work and maybe new stars
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(run_module._StepHook, "evolve_model", interrupting)
+    path = tmp_path / "ctrl_c.h5"
+    with pytest.raises(KeyboardInterrupt):
+        run_model(_config(), path)
+    monkeypatch.setattr(run_module._StepHook, "evolve_model", original)
+    data = runfile.read_run(path)
+    ck = runfile.read_checkpoint(path)
+    assert not data.complete and ck["snapshot"] == data.n_outputs - 1
+    i = ck["snapshot"]
+    assert ck["work_background"] == data.energy["work_background"][i]
+    assert ck["energy_added"] == data.energy["energy_added"][i]
+    assert ck["n_entered"] == len(data.snapshot(i)["id"])
+    run_model(_config(), path)  # resumes from there and completes
+    done = runfile.read_run(path)
+    ref = runfile.read_run(reference)
+    assert done.complete and done.n_outputs == ref.n_outputs
+    assert np.max(np.abs(done.energy["total_error"])) < 1e-3
