@@ -231,12 +231,23 @@ def load_run(path, *, label=None, **analysis_options):
     }
 
 
-def load_original_half_mass_radius(directory, *, code=None, center=None, min_stars=8):
+def load_original_half_mass_radius(
+    directory, *, code=None, center=None, star_source="particles", min_stars=8
+):
     """R_h(t) of the stars of an MHD snapshot series (the "original" curve of Fig. 5).
 
-    Each snapshot is read once (through :class:`dcaf_extract.series.SnapshotSeries`);
+    Each snapshot from t0 on is read once (through
+    :class:`dcaf_extract.series.SnapshotSeries`, its stars-only read where it has one);
     R_h is the half-mass radius about the density centre
     (:func:`dcaf_sim.analysis.measure_snapshot`), NaN below ``min_stars`` stars.
+
+    Parameters
+    ----------
+    directory : path-like
+        The snapshot directory of one run.
+    code, center, star_source
+        As for :meth:`dcaf_extract.series.SnapshotSeries.open`.
+    min_stars : int
 
     Returns
     -------
@@ -247,11 +258,12 @@ def load_original_half_mass_radius(directory, *, code=None, center=None, min_sta
 
     from .analysis import measure_snapshot
 
-    series = SnapshotSeries.open(directory, code=code, center=center)
+    series = SnapshotSeries.open(directory, code=code, center=center, star_source=star_source)
     t0 = series.t0_myr
+    reader = getattr(series, "read_stars", None)
     t, r_h, n = [], [], []
     for i in range(series.t0_index, len(series)):
-        s = series[i]
+        s = reader(i) if reader is not None else series[i]
         st = s.stars
         t.append(float(s.time) - t0)
         n.append(int(st.n))
