@@ -98,11 +98,11 @@ def check_power_of_two(name, x):
 def dynamical_time(mass, scale_radius):
     """sqrt(a^3 / (G M)) in Myr for a Plummer of ``mass`` Msun and ``scale_radius`` pc.
 
-    Vectorised; inf where the mass is 0.
+    Vectorised; inf where the mass is 0 (or the radius so large that R^3 overflows).
     """
     m = np.asarray(mass, dtype=float)
     a = np.asarray(scale_radius, dtype=float)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):  # dispersed gas: R^3 may overflow to inf
         out = np.sqrt(a**3 / (G_PC3_PER_MSUN_MYR2 * m))
     return out[()] if out.ndim == 0 else out
 

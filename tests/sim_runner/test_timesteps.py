@@ -90,3 +90,12 @@ def test_stars_crossing_time_limits_the_step_while_there_is_gas():
     gas = StaticPlummer(1.0, 100.0)  # negligible, slow gas: t_dyn ~ 1.5e4 Myr
     assert ts.bridge_step(gas, 0, 1, dt_max=1.0, t_cross=0.5) == ts.floor_power_of_two(0.05)
     assert ts.bridge_step(StaticPlummer(0.0, 1.0), 0, 1, dt_max=1.0, t_cross=0.5) == 1.0
+
+
+def test_dispersed_gas_gives_dt_max_without_warnings():
+    # t_exp = 0.05 Myr: by 20 Myr R_pl ~ e^390 pc, R^3 overflows; the step is just dt_max
+    bg = ParameterizedPlummer.from_parameters(
+        M0=1000.0, R_pl0=1.0, t_ge=0.5, F_ret_max=1.5, t_exp=0.05
+    )
+    assert ts.dynamical_time(1000.0, 1e200) == math.inf
+    assert ts.bridge_step(bg, 10.0, 10.25, dt_max=0.25) == 0.25
