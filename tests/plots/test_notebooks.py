@@ -71,3 +71,9 @@ def test_extract_notebook_quick(name, extract_data, monkeypatch):
 @pytest.mark.parametrize("name", sorted(set(SPECS) - EXTRACT_ONLY))
 def test_sim_notebook_quick(name, demo_data, monkeypatch):
     _execute(name, demo_data["grid"].parent, monkeypatch)
+
+
+def test_notebook_pngs_are_the_figure_files():
+    from dcaf_sim.plots import FIGURE_FILES
+
+    assert sorted(s["png"] for s in SPECS.values()) == sorted(FIGURE_FILES.values())

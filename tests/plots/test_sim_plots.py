@@ -262,3 +262,15 @@ def test_missing_column_is_named():
     table = {"model": np.array(["a"]), "SFE": np.array([0.1]), "t_ff": np.array([1.0])}
     with pytest.raises(ValueError, match="'t_exp'"):
         plots.plot_focusing(table)
+
+
+def test_save_demo_figures(demo_data, tmp_path):
+    written = plots.save_demo_figures(
+        demo_data["grid"].parent, figures_dir=tmp_path / "figs", dpi=60, original=False
+    )
+    assert [p.name for p in written] == list(plots.FIGURE_FILES.values())
+    for p in written:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5_000
+    assert sorted(x.name for x in (tmp_path / "figs").iterdir()) == sorted(
+        plots.FIGURE_FILES.values()
+    )  # no temporary files left
