@@ -570,31 +570,11 @@ class _Run:
                             (float(sched.output_times[k - 1]), float(sched.dt_bridge[k - 1]))
                         )
                     self._after_output(k, bar)
-                if self.state.index >= k_stop:
-                    return
                 t_start = t_first
             else:
                 t_start = self.state.time
-            self.start_integrator(t_start)
-            if self.state.index < 0 or sched.output_times[self.state.index] < t_start:
-                # entering exactly at t_start: before the first (half) kick, no pre-kick
-                new = self.entering(t_start)
-                self.add_stars(new, t_start, self.integrator.get_positions(), kick_dt=None)
-            if self.state.index < 0:  # output 0 with the stars born at t = 0
-                outputs.append(self.output(0, 0.0))
-                self._after_output(0, bar)
-            bridge, hook = self.make_bridge(t_start)
-            from amuse.units import units
-
-            while self.state.index < k_stop:
-                k = self.state.index + 1
-                dt = float(sched.dt_bridge[k - 1])
-                hook.dt = dt
-                t_k = float(sched.output_times[k])
-                bridge.evolve_model(t_k | units.Myr, timestep=dt | units.Myr)
-                outputs.append(self.output(k, t_k))
-                steps.append((float(sched.output_times[k - 1]), dt))
-                self._after_output(k, bar)
+            if self.state.index < k_stop:
+                self._integrate(t_start, k_stop, bar, outputs, steps)
         except RunInterrupted:
             outputs = []  # as if killed: what was not checkpointed is lost
             raise
@@ -608,6 +588,30 @@ class _Run:
                 self.integrator.stop()
                 self.integrator = None
         self.flush(outputs, steps, checkpoint=True)
+
+    def _integrate(self, t_start, k_stop, bar, outputs, steps):
+        """Start the worker at ``t_start`` with the stars present and Bridge to k_stop."""
+        from amuse.units import units
+
+        sched = self.schedule
+        self.start_integrator(t_start)
+        if self.state.index < 0 or sched.output_times[self.state.index] < t_start:
+            # entering exactly at t_start: before the first (half) kick, no pre-kick
+            new = self.entering(t_start)
+            self.add_stars(new, t_start, self.integrator.get_positions(), kick_dt=None)
+        if self.state.index < 0:  # output 0 with the stars born at t = 0
+            outputs.append(self.output(0, 0.0))
+            self._after_output(0, bar)
+        bridge, hook = self.make_bridge(t_start)
+        while self.state.index < k_stop:
+            k = self.state.index + 1
+            dt = float(sched.dt_bridge[k - 1])
+            hook.dt = dt
+            t_k = float(sched.output_times[k])
+            bridge.evolve_model(t_k | units.Myr, timestep=dt | units.Myr)
+            outputs.append(self.output(k, t_k))
+            steps.append((float(sched.output_times[k - 1]), dt))
+            self._after_output(k, bar)
 
     def _count_steps(self):
         try:

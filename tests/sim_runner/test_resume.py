@@ -152,3 +152,22 @@ def test_ctrl_c_mid_step_checkpoints_the_last_output(tmp_path, reference, monkey
     ref = runfile.read_run(reference)
     assert done.complete and done.n_outputs == ref.n_outputs
     assert np.max(np.abs(done.energy["total_error"])) < 1e-3
+
+
+def test_late_first_star_across_checkpoints(tmp_path):
+    """Formation starting after two checkpoints: the empty outputs are written too, and a
+    resume from an empty checkpoint gives the same result."""
+    d = _config(checkpoint_every=2).to_dict()
+    d["stars"].update(t_form_start=0.6, t_form_end=0.9)
+    cfg = RunConfig.from_dict(d)
+    ref = run_model(cfg, tmp_path / "ref.h5")
+    data = runfile.read_run(ref)
+    assert data.complete and data.n_outputs == 9
+    sizes = [len(data.snapshot(i)["id"]) for i in range(9)]
+    assert sizes[:5] == [0] * 5 and sizes[-1] == 80
+    assert np.all(data.energy["total"][:5] == 0.0)
+    path = tmp_path / "resumed.h5"
+    run_model(cfg, path, stop_after_outputs=3)  # checkpoint at output 2: no stars yet
+    assert runfile.read_checkpoint(path)["n_entered"] == 0
+    run_model(cfg, path)
+    _assert_identical(ref, path)
