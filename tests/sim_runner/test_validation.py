@@ -156,3 +156,51 @@ def test_d_energy_budget_with_time_dependent_background(tmp_path):
             n_due = np.sum(data.snapshot(-1)["t_birth"] <= t - dt[data.times[i - 1]])
             assert len(s["id"]) >= n_due
     assert len(data.snapshot(-1)["id"]) == 200
+
+
+def test_star_entry_and_kicks_match_a_numpy_leapfrog(tmp_path):
+    """Two test stars (1e-8 Msun: no mutual force) in a static Plummer gas, the second born
+    mid-interval at 0.3 Myr: the run equals a kick-drift-kick leapfrog started with a half
+    kick at the first Bridge boundary after the birth (0.3125 Myr), to 1e-9 pc."""
+    from amuse.units import units
+
+    from dcaf_extract import tables
+    from dcaf_sim.background import StaticPlummer
+
+    x0 = np.array([[1.0, 0.0, 0.0], [0.0, -0.5, 0.0]])
+    v0 = np.array([[0.0, 1.5, 0.0], [1.0, 0.0, 0.5]])
+    births = tmp_path / "births.ecsv"
+    tables.write_births(
+        births,
+        id=[1, 2],
+        t_birth=[0.0, 0.3],
+        t_first=[0.0, 0.3],
+        mass=[1e-8, 1e-8],
+        position=x0,
+        velocity=v0,
+        provenance=tables.make_provenance(inputs=[], options={}),
+    )
+    dt = 1.0 / 64.0
+    d = {
+        "gas": {"model": "static", "M0": 1000.0, "R_pl0": 1.0},
+        "stars": {"births": str(births), "births_phase_space": "table"},
+        "run": {"t_end": 1.0, "dt_output": 0.125, "seed": 1, "dt_bridge": dt},
+    }
+    data = _run(tmp_path, d)
+    # AMUSE's own conversion (Myr, pc, km/s) for the numpy leapfrog
+    k = float(((1.0 | units.Myr) * (1.0 | units.kms)).value_in(units.parsec))
+    bg = StaticPlummer(1000.0, 1.0)
+    for star, t_entry in ((0, 0.0), (1, 20 * dt)):
+        x, v = x0[star].copy(), v0[star].copy()
+        n_steps = round((1.0 - t_entry) / dt)
+        v += 0.5 * dt * k * bg.acceleration(x, 0.0)
+        for i in range(n_steps):
+            x += dt * k * v
+            v += (1.0 if i < n_steps - 1 else 0.5) * dt * k * bg.acceleration(x, 0.0)
+        final = data.snapshot(-1)
+        j = int(np.flatnonzero(final["id"] == star + 1)[0])
+        np.testing.assert_allclose(final["position"][j], x, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(final["velocity"][j], v, rtol=0, atol=1e-9)
+    # the late star is absent before its entry and carries its birth time
+    assert list(data.snapshot(2)["id"]) == [1] and list(data.snapshot(3)["id"]) == [1, 2]
+    np.testing.assert_array_equal(final["t_birth"], [0.0, 0.3])
