@@ -49,6 +49,7 @@ __all__ = [
     "sfe_colors",
     "fret_colors",
     "texp_markers",
+    "fret_markers",
     "texp_linestyles",
     "fret_linestyles",
     "plot_parameter_space",
@@ -416,6 +417,11 @@ def texp_markers(values):
     return _categorical(values, _MARKERS)
 
 
+def fret_markers(values):
+    """F_ret,max value -> marker (Figs. 9, 10)."""
+    return _categorical(values, _MARKERS)
+
+
 def texp_linestyles(values):
     """t_exp/t_ff value -> line style (Fig. 6)."""
     return _categorical(values, _LINESTYLES)
@@ -455,16 +461,21 @@ def _legend_handles(entries):
     ]
 
 
-def _code_legend(ax, table, *, colors=None, markers=None, styles=None, loc="best"):
+_NAMES = {
+    "SFE": "SFE",
+    "F_ret_max": r"$F_{\rm ret,max}$",
+    "texp_tff": r"$t_{\rm exp}/t_{\rm ff}$",
+}
+
+
+def _code_legend(ax, codes, *, loc="best"):
+    """Legend of the symbol codes: ``codes`` = [(parameter, {value: code}, kind)], kind one
+    of "color", "marker", "ls"."""
     entries = []
-    if colors:
-        entries += [(f"SFE = {v:g}", {"color": c, "marker": "o"}) for v, c in colors.items()]
-    if markers:
-        entries += [
-            (rf"$t_{{\rm exp}}/t_{{\rm ff}}$ = {v:g}", {"marker": m}) for v, m in markers.items()
-        ]
-    if styles:
-        entries += [(rf"$F_{{\rm ret,max}}$ = {v:g}", {"ls": s}) for v, s in styles.items()]
+    for key, mapping, kind in codes:
+        for v, code in mapping.items():
+            kw = {"color": code, "marker": "o"} if kind == "color" else {kind: code}
+            entries.append((f"{_NAMES[key]} = {v:g}", kw))
     if entries:
         ax.legend(handles=_legend_handles(entries), fontsize="x-small", frameon=False, loc=loc)
 
@@ -488,15 +499,26 @@ def _draw_stars(ax, points, x_key, y_key, *, with_label=True):
         )
 
 
-def _scatter_families(ax, table, x_key, y_key, group_keys, *, colors, markers, styles):
-    """Points with error bars (colour SFE, marker t_exp/t_ff) joined by F_ret,max lines."""
+def _scatter_families(
+    ax, table, x_key, y_key, group_keys, *, colors, markers, styles, marker_key="texp_tff"
+):
+    """Points with error bars (colour SFE, marker by ``marker_key``) joined into families.
+
+    A family: the rows equal in ``group_keys``, sorted by x. Its line style comes from
+    the first parameter of ``styles`` (``{parameter: {value: style}}``) constant within
+    it; its colour is the SFE's when the SFE is constant within it, else grey.
+    """
     x_all = _xvalues(table, x_key)
     is_param = _has(table, x_key) or x_key == "texp_tff"
     xerr_all = None if is_param else _measured(table, x_key)[1]
     y_all, yerr_all = _measured(table, y_key)
-    sfe, texp, fret = _col(table, "SFE"), _col(table, "texp_tff"), _col(table, "F_ret_max")
+    sfe, mval = _col(table, "SFE"), _col(table, marker_key)
     for key, idx in _families(table, x_key, group_keys):
-        ls = styles.get(float(fret[idx[0]]), "-") if "F_ret_max" in group_keys else "-"
+        ls = "-"
+        for s_key, mapping in styles.items():
+            if s_key in group_keys:
+                ls = mapping.get(float(_col(table, s_key)[idx[0]]), "-")
+                break
         line_color = colors[float(sfe[idx[0]])] if "SFE" in group_keys else "0.5"
         ax.plot(
             x_all[idx],
@@ -513,7 +535,7 @@ def _scatter_families(ax, table, x_key, y_key, group_keys, *, colors, markers, s
             y_all[i],
             yerr=None if not np.isfinite(yerr_all[i]) else yerr_all[i],
             xerr=None if xerr_all is None or not np.isfinite(xerr_all[i]) else xerr_all[i],
-            fmt=markers.get(float(texp[i]), "o"),
+            fmt=markers.get(float(mval[i]), "o"),
             color=colors[float(sfe[i])],
             ms=5,
             capsize=1.5,
@@ -823,7 +845,14 @@ def plot_expansion_rates(grid, *, benchmarks=None):
         for col, (x_key, groups) in enumerate(xs):
             ax = axes[row, col]
             _scatter_families(
-                ax, table, x_key, y_key, groups, colors=colors, markers=markers, styles=styles
+                ax,
+                table,
+                x_key,
+                y_key,
+                groups,
+                colors=colors,
+                markers=markers,
+                styles={"F_ret_max": styles},
             )
             _draw_stars(ax, points, x_key, y_key, with_label=(row, col) == (0, 0))
             if x_key != "SFE":
@@ -832,7 +861,10 @@ def plot_expansion_rates(grid, *, benchmarks=None):
             if row == 1:
                 ax.set_xlabel(LABELS[x_key])
         axes[row, 0].set_ylabel(LABELS[y_key])
-    _code_legend(axes[0, 1], table, colors=colors, markers=markers, styles=styles)
+    _code_legend(
+        axes[0, 1],
+        [("SFE", colors, "color"), ("texp_tff", markers, "marker"), ("F_ret_max", styles, "ls")],
+    )
     if points:
         axes[0, 0].legend(fontsize="x-small", frameon=False)
     return fig
@@ -878,7 +910,8 @@ def plot_expansion_diagnostics(grid, *, benchmarks=None, projected=False, cmap="
         value at the end of the run against the true dR_h/dt (km/s), one point
         per model (error bars: scatter over realizations), 1:1 line in the top
         two. Right: realization-mean time series against t / t_ff. Colour: the
-        bound fraction at t_ge + 2 t_ff (colour bar).
+        bound fraction at t_ge + 2 t_ff (colour bar); markers t_exp/t_ff, line
+        styles F_ret,max.
     """
     from matplotlib import colormaps
     from matplotlib.cm import ScalarMappable
@@ -896,6 +929,9 @@ def plot_expansion_diagnostics(grid, *, benchmarks=None, projected=False, cmap="
         zip((str(m) for m in table["model"]), _measured(table, "bound_fraction")[0], strict=True)
     )
     drdt, drdt_err = _measured(table, "drdt_kms")
+    params = _model_params(table)
+    markers = texp_markers([p["texp_tff"] for p in params.values()])
+    styles = fret_linestyles([p["F_ret_max"] for p in params.values()])
     fig, axes = new_figure(3, 2, panel_size=(3.6, 2.5))
     for row, key in enumerate(keys):
         ax_l, ax_r = axes[row]
@@ -909,7 +945,7 @@ def plot_expansion_diagnostics(grid, *, benchmarks=None, projected=False, cmap="
                 y[i],
                 xerr=drdt_err[i] if np.isfinite(drdt_err[i]) else None,
                 yerr=yerr[i] if np.isfinite(yerr[i]) else None,
-                fmt="o",
+                fmt=markers[params[model]["texp_tff"]],
                 color=color,
                 ms=5,
                 capsize=1.5,
@@ -923,7 +959,9 @@ def plot_expansion_diagnostics(grid, *, benchmarks=None, projected=False, cmap="
                 ax_l.plot(lim, lim, color="0.6", lw=0.8, ls="--", label="_1:1")
         for model, (t, mean, _std, _n) in curves.items():
             b = bound.get(model, math.nan)
-            ax_r.plot(t, mean, color=cm(norm(b)) if np.isfinite(b) else "0.5", lw=1.1, label=model)
+            ls = styles[params[model]["F_ret_max"]] if model in params else "-"
+            color = cm(norm(b)) if np.isfinite(b) else "0.5"
+            ax_r.plot(t, mean, color=color, ls=ls, lw=1.1, label=model)
         ax_l.set_ylabel(LABELS[key])
         ax_r.set_ylabel(LABELS[key])
     axes[-1, 0].set_xlabel(r"true $dR_{\rm h}/dt$ (km s$^{-1}$)")
@@ -931,6 +969,7 @@ def plot_expansion_diagnostics(grid, *, benchmarks=None, projected=False, cmap="
     fig.colorbar(
         ScalarMappable(norm=norm, cmap=cm), ax=axes[:, 1], label="bound fraction", shrink=0.6
     )
+    _code_legend(axes[2, 1], [("texp_tff", markers, "marker"), ("F_ret_max", styles, "ls")])
     if points:
         axes[0, 0].legend(
             handles=[h for h in axes[0, 0].get_lines() if h.get_marker() == "*"],
@@ -954,23 +993,42 @@ def plot_focusing(grid):
     -------
     matplotlib.figure.Figure
         Rows: sigma_max/sigma_*, n_max/n_* (log). Columns: against F_ret,max and
-        against SFE. Colours SFE, markers t_exp/t_ff, line styles F_ret,max.
+        against SFE. Colours SFE, markers F_ret,max; lines join equal SFE (left, line
+        style t_exp/t_ff) and equal F_ret,max (right, line style F_ret,max).
     """
     table = _table(grid)
-    colors, markers, styles = _codes(table)
+    colors, _markers, styles = _codes(table)
+    markers = fret_markers(_col(table, "F_ret_max"))
+    texp_styles = texp_linestyles(_col(table, "texp_tff"))
     fig, axes = new_figure(2, 2, panel_size=(3.6, 2.8), sharey="row")
     xs = (("F_ret_max", ["SFE", "texp_tff", "t_ff"]), ("SFE", ["F_ret_max", "texp_tff", "t_ff"]))
     for row, y_key in enumerate(("sigma_max_over_sigma_star", "n_max_over_n_star")):
         for col, (x_key, groups) in enumerate(xs):
             ax = axes[row, col]
             _scatter_families(
-                ax, table, x_key, y_key, groups, colors=colors, markers=markers, styles=styles
+                ax,
+                table,
+                x_key,
+                y_key,
+                groups,
+                colors=colors,
+                markers=markers,
+                styles={"F_ret_max": styles, "texp_tff": texp_styles},
+                marker_key="F_ret_max",
             )
             if row == 1:
                 ax.set_xlabel(LABELS[x_key])
                 ax.set_yscale("log")
         axes[row, 0].set_ylabel(LABELS[y_key])
-    _code_legend(axes[0, 1], table, colors=colors, markers=markers, styles=styles)
+    _code_legend(
+        axes[0, 1],
+        [
+            ("SFE", colors, "color"),
+            ("F_ret_max", markers, "marker"),
+            ("F_ret_max", styles, "ls"),
+            ("texp_tff", texp_styles, "ls"),
+        ],
+    )
     return fig
 
 
@@ -991,12 +1049,13 @@ def plot_bound_fraction(grid, *, benchmarks=None):
     -------
     matplotlib.figure.Figure
         Columns: the t_exp/t_ff values. Rows: bound fraction against SFE, LSF
-        (at t_ge), t_exp/t_cross. Colours SFE, markers t_exp/t_ff, lines join
+        (at t_ge), t_exp/t_cross. Colours SFE, markers F_ret,max, lines join
         equal F_ret,max (line style), with error bars over realizations.
     """
     table = _table(grid)
     points = _benchmarks(benchmarks)
-    colors, markers, styles = _codes(table)
+    colors, _markers, styles = _codes(table)
+    markers = fret_markers(_col(table, "F_ret_max"))
     texp = _col(table, "texp_tff")
     columns = sorted({float(v) for v in texp})
     fig, axes = new_figure(3, len(columns), panel_size=(3.1, 2.5), sharey=True)
@@ -1019,7 +1078,8 @@ def plot_bound_fraction(grid, *, benchmarks=None):
                 ["F_ret_max", "t_ff"],
                 colors=colors,
                 markers=markers,
-                styles=styles,
+                styles={"F_ret_max": styles},
+                marker_key="F_ret_max",
             )
             _draw_stars(ax, near, x_key, "bound_fraction", with_label=row == 0)
             ax.set_xlabel(LABELS[x_key])
@@ -1036,7 +1096,11 @@ def plot_bound_fraction(grid, *, benchmarks=None):
         axes[0, j].set_title(rf"$t_{{\rm exp}}/t_{{\rm ff}}$ = {value:g}", fontsize="medium")
     for row in range(3):
         axes[row, 0].set_ylabel(LABELS["bound_fraction"])
-    _code_legend(axes[1, 0], table, colors=colors, styles=styles, loc="lower right")
+    _code_legend(
+        axes[1, 0],
+        [("SFE", colors, "color"), ("F_ret_max", markers, "marker"), ("F_ret_max", styles, "ls")],
+        loc="lower right",
+    )
     return fig
 
 

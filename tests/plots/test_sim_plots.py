@@ -234,6 +234,12 @@ def test_focusing(grid):
                 _sorted(_points(axes[row, col])), _expect(summ, summ[x], summ[y])
             )
     assert axes[1, 0].get_yscale() == "log"
+    # Fig. 9's caption: colours SFE, markers F_ret,max
+    colors, markers = plots.sfe_colors(summ["SFE"]), plots.fret_markers(summ["F_ret_max"])
+    for c, s, f in zip(axes[0, 1].containers, summ["SFE"], summ["F_ret_max"], strict=True):
+        assert tuple(c.lines[0].get_color()) == colors[float(s)]
+        assert c.lines[0].get_marker() == markers[float(f)]
+    assert len(set(markers.values())) == 2
     # families: in the F_ret,max panel one line per (SFE, t_exp/t_ff, t_ff)
     fam = [ln for ln in axes[0, 0].get_lines() if ln.get_label().startswith("_family")]
     assert len(fam) == 6  # 2 SFE x 2 t_exp at t_ff = 0.5, and the two t_ff = 1 models
