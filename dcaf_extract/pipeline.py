@@ -73,6 +73,7 @@ __all__ = [
     "ExtractOptions",
     "ExtractionResult",
     "analyse_gas",
+    "cell_sizes",
     "star_records",
     "run_extraction",
 ]
@@ -115,6 +116,12 @@ class ExtractOptions:
         Mass of a birth record: "last" (mass in the last snapshot holding the star) or "first".
     mdot : float
         Collapse-phase gas mass rate of the two-phase model, Msun/Myr (SPEC 1.4: 0).
+    cell_mass : {"auto", "spread", "points"}
+        Enclosed and shell masses: "spread" spreads each element's mass over its
+        ``smoothing_length`` (the cell size of AMR grids;
+        :func:`dcaf_extract.retention.cell_cumulative`), "points" counts elements
+        by their centre (SPH particles), "auto" spreads for AMR snapshots (TORCH,
+        or ``snapshot.meta["amr"]``) and counts points otherwise.
     """
 
     n_shells: int = DEFAULT_N_SHELLS
@@ -129,6 +136,7 @@ class ExtractOptions:
     stars_per_bin: int = DEFAULT_STARS_PER_BIN
     birth_mass: str = "last"
     mdot: float = 0.0
+    cell_mass: str = "auto"
 
     def __post_init__(self):
         fr = tuple(float(f) for f in self.fractions)
@@ -148,6 +156,8 @@ class ExtractOptions:
             if len(c) != 3 or not all(np.isfinite(c)):
                 raise ValueError(f"center must be three finite numbers (pc), got {self.center!r}")
             object.__setattr__(self, "center", c)
+        if self.cell_mass not in ("auto", "spread", "points"):
+            raise ValueError(f"cell_mass must be auto, spread or points, got {self.cell_mass!r}")
         if not 0 < self.region_fraction <= 1:
             raise ValueError(f"region_fraction must lie in (0, 1], got {self.region_fraction!r}")
 
@@ -207,8 +217,30 @@ def star_records(snapshot, center, *, region_fraction=DEFAULT_REGION_FRACTION):
     }
 
 
+def cell_sizes(snapshot, mode="auto"):
+    """Cell sizes (pc) to spread gas masses over, or None for point masses (``cell_mass``)."""
+    h = snapshot.gas.smoothing_length
+    amr = snapshot.code == "torch" or bool(snapshot.meta.get("amr", False))
+    if mode == "points" or (mode == "auto" and not amr):
+        return None
+    if h is None:
+        if mode == "spread":
+            raise ValueError(f"{snapshot.path}: cell_mass='spread' needs cell sizes")
+        return None
+    return np.asarray(h, dtype=float)
+
+
 def analyse_gas(
-    snapshot, center, *, radii, r_cal, edges, r_pl0=None, enclosed_t0=None, G=G_PC_KMS2_PER_MSUN
+    snapshot,
+    center,
+    *,
+    radii,
+    r_cal,
+    edges,
+    r_pl0=None,
+    enclosed_t0=None,
+    cell_mass="auto",
+    G=G_PC_KMS2_PER_MSUN,
 ):
     """Per-snapshot gas work (SPEC 1.1-1.3) on one snapshot.
 
@@ -226,6 +258,8 @@ def analyse_gas(
         Onset Plummer radius, pc: with ``enclosed_t0`` enables the per-snapshot fit.
     enclosed_t0 : (m,) float, optional
         Onset enclosed masses, Msun.
+    cell_mass : str
+        See :class:`ExtractOptions`.
 
     Returns
     -------
@@ -234,7 +268,8 @@ def analyse_gas(
     gas = snapshot.gas
     r = radii_about(gas.position, center)
     mass = np.asarray(gas.mass, dtype=float)
-    enclosed = enclosed_mass(r, mass, np.append(radii, [r_cal, edges[-1]]))
+    h = cell_sizes(snapshot, cell_mass)
+    enclosed = enclosed_mass(r, mass, np.append(radii, [r_cal, edges[-1]]), cell_size=h)
     out = {
         "time": np.float64(snapshot.time),
         "enclosed": enclosed[:-2],
@@ -243,6 +278,9 @@ def analyse_gas(
         "gas_mass_total": np.float64(mass.sum()),
     }
     dens, shell_mass = shell_mass_density(r, mass, edges)
+    if h is not None:  # AMR: the shell masses from the same spread profile
+        shell_mass = np.diff(enclosed_mass(r, mass, edges, cell_size=h))
+        dens = shell_mass / shell_volumes(edges)
     dstats = shell_statistics(r, gas.density, edges, weights=mass)
     out.update(
         count=dstats.count,
@@ -312,6 +350,10 @@ def _key(series, i, kind, context):
             "files": _snapshot_files(series, i),
             "index_path": str(series.paths[i]),
             "context": context,
+            "series": {
+                "code": str(getattr(series, "code", None)),
+                "star_source": str(getattr(series, "options", {}).get("star_source")),
+            },
         },
         sort_keys=True,
         default=_jsonable,
@@ -526,6 +568,7 @@ def run_extraction(series, outdir, *, options=None, workers=1, progress=False, e
         "fractions": list(options.fractions),
         "f_cal": options.f_cal,
         "onset_residual": options.onset_residual,
+        "cell_mass": options.cell_mass,
     }
     onset_key = _key(series, i0, "onset", onset_ctx)
     onset = _load(cache_dir, onset_key)
@@ -536,14 +579,16 @@ def run_extraction(series, outdir, *, options=None, workers=1, progress=False, e
         c0 = analysis_center(snap0, center_arr)
         r = radii_about(snap0.gas.position, c0)
         m = np.asarray(snap0.gas.mass, dtype=float)
+        h = cell_sizes(snap0, options.cell_mass)
         if options.total_radius is not None:
             keep = r <= options.total_radius
             r, m = r[keep], m[keep]
+            h = None if h is None else h[keep]
         if len(m) == 0:
             raise ValueError(f"{series.paths[i0]}: no gas at the onset snapshot")
-        radii = lagrangian_radii(r, m, options.fractions)
-        r_cal = float(lagrangian_radii(r, m, [options.f_cal])[0])
-        enclosed0 = enclosed_mass(r, m, radii)
+        radii = lagrangian_radii(r, m, options.fractions, cell_size=h)
+        r_cal = float(lagrangian_radii(r, m, [options.f_cal], cell_size=h)[0])
+        enclosed0 = enclosed_mass(r, m, radii, cell_size=h)
         r_pl0, amp = fit_onset_radius(radii, enclosed0, onset_residual=options.onset_residual)
         onset = {
             "radii": radii,
@@ -562,6 +607,7 @@ def run_extraction(series, outdir, *, options=None, workers=1, progress=False, e
         "edges": edges,
         "r_pl0": r_pl0,
         "enclosed_t0": np.asarray(onset["enclosed0"], dtype=float),
+        "cell_mass": options.cell_mass,
     }
     gas_ctx = {"center": center, **_context_json(context)}
     keys = [_key(series, i, "gas", gas_ctx) for i in range(n)]

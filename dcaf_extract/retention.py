@@ -11,6 +11,7 @@ import numpy as np
 __all__ = [
     "DEFAULT_FRACTIONS",
     "radii_about",
+    "cell_cumulative",
     "enclosed_mass",
     "lagrangian_radii",
     "retention",
@@ -26,7 +27,36 @@ def radii_about(position, center):
     return np.sqrt(np.einsum("ij,ij->i", d, d))
 
 
-def enclosed_mass(r, mass, radii):
+def cell_cumulative(r, mass, cell_size):
+    """Exact cumulative mass profile of cells whose mass is spread radially over their size.
+
+    Each cell (centre radius r_j, edge h_j) contributes m_j clip((R - r_j) / h_j + 1/2, 0, 1)
+    to M(<R): a cut through a cube face-on to the radial direction. For AMR grids whose
+    cells are not small against the radii of interest this is far better than counting
+    cells by their centre. The profile is piecewise linear with breaks at r_j -+ h_j / 2;
+    it is built exactly from the 2n sorted break points (O(n log n)).
+
+    Returns
+    -------
+    (R, M) : break radii (pc, ascending) and M(<R) there (Msun), for ``np.interp``.
+    """
+    r = np.asarray(r, dtype=float)
+    m = np.asarray(mass, dtype=float)
+    h = np.asarray(cell_size, dtype=float)
+    if np.any(h <= 0):
+        raise ValueError("cell sizes must be positive")
+    lo = r - 0.5 * h
+    slope = m / h
+    x = np.concatenate((lo, lo + h))
+    ds = np.concatenate((slope, -slope))
+    order = np.argsort(x, kind="stable")
+    x = x[order]
+    cum_slope = np.cumsum(ds[order])
+    m_at = np.concatenate(([0.0], np.cumsum(cum_slope[:-1] * np.diff(x))))
+    return x, m_at
+
+
+def enclosed_mass(r, mass, radii, *, cell_size=None):
     """Mass (Msun) of the elements with radius <= each of ``radii``.
 
     One sort, one cumulative sum, one ``searchsorted``: O(n log n) for any
@@ -40,7 +70,13 @@ def enclosed_mass(r, mass, radii):
         Element masses, Msun.
     radii : float or array
         Radii (pc) to evaluate at.
+    cell_size : (n,) float or None
+        AMR cell edge lengths (pc): spread each cell's mass over its size
+        (:func:`cell_cumulative`); None = point masses (SPH particles).
     """
+    if cell_size is not None:
+        x, m_at = cell_cumulative(r, mass, cell_size)
+        return np.interp(np.asarray(radii, dtype=float), x, m_at, left=0.0)
     r = np.asarray(r, dtype=float)
     order = np.argsort(r, kind="stable")
     cum = np.concatenate(([0.0], np.cumsum(np.asarray(mass, dtype=float)[order])))
@@ -48,11 +84,12 @@ def enclosed_mass(r, mass, radii):
     return cum[idx]
 
 
-def lagrangian_radii(r, mass, fractions, *, total_mass=None):
+def lagrangian_radii(r, mass, fractions, *, total_mass=None, cell_size=None):
     """Radii (pc) enclosing ``fractions`` of ``total_mass`` (default: the sum of ``mass``).
 
     The cumulative mass profile over the sorted radii is interpolated linearly,
-    so the result is exact to within one element's mass.
+    so the result is exact to within one element's mass. With ``cell_size``
+    (AMR cells) the exact inverse of the :func:`cell_cumulative` profile.
 
     Raises
     ------
@@ -64,6 +101,13 @@ def lagrangian_radii(r, mass, fractions, *, total_mass=None):
         raise ValueError(f"Lagrangian mass fractions must lie in (0, 1], got {fractions!r}")
     r = np.asarray(r, dtype=float)
     mass = np.asarray(mass, dtype=float)
+    if cell_size is not None and len(r):
+        x, m_at = cell_cumulative(r, mass, cell_size)
+        total = m_at[-1] if total_mass is None else float(total_mass)
+        if total <= 0 or np.any(f * total > m_at[-1] * (1 + 1e-12)):
+            raise ValueError(f"fractions {fractions!r} of total mass {total} exceed the mass")
+        # first break point where M reaches the target, then linear inside the segment
+        return np.interp(f * total, m_at, x)
     order = np.argsort(r, kind="stable")
     rs = r[order]
     cum = np.cumsum(mass[order])

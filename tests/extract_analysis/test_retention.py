@@ -50,3 +50,41 @@ def test_retention_of_homologous_collapse(rng):
         # >= 3000 particles inside each radius: Poisson noise below 2%, so 3 sigma
         np.testing.assert_allclose(f, expect, rtol=0.055)
     np.testing.assert_allclose(retention(m0, m0), 1.0)
+
+
+def test_cell_cumulative_matches_brute_force(rng):
+    r = rng.uniform(0.5, 5, 400)
+    m = rng.uniform(0.5, 2, 400)
+    h = rng.uniform(0.05, 0.8, 400)
+    radii = np.array([0.1, 1.0, 2.2, 3.7, 6.0])
+    got = enclosed_mass(r, m, radii, cell_size=h)
+    expect = [np.sum(m * np.clip((x - r) / h + 0.5, 0, 1)) for x in radii]
+    np.testing.assert_allclose(got, expect, rtol=1e-10)
+    fr = lagrangian_radii(r, m, [0.1, 0.5, 0.9], cell_size=h)
+    np.testing.assert_allclose(
+        enclosed_mass(r, m, fr, cell_size=h), np.array([0.1, 0.5, 0.9]) * m.sum(), rtol=1e-10
+    )
+
+
+def test_cells_resolve_plummer_better_than_centres():
+    """A Plummer sphere on a coarse uniform grid (cell masses averaged over 4^3 points, as
+    the TORCH writer does): spreading each cell over its size beats counting centres."""
+    a, h = 1.0, 0.4
+    ax = np.arange(-6.0, 6.0, h) + h / 2
+    x, y, z = np.meshgrid(ax, ax, ax, indexing="ij")
+    pos = np.column_stack((x.ravel(), y.ravel(), z.ravel()))
+    r = np.linalg.norm(pos, axis=1)
+    sub = (np.arange(4) + 0.5) / 4 * h - h / 2
+    m = np.zeros(len(r))
+    for dx in sub:
+        for dy in sub:
+            for dz in sub:
+                off = np.linalg.norm(pos + np.array([dx, dy, dz]), axis=1)
+                m += plummer.density(off, 1.0, a) * h**3 / 64
+    radii = plummer.lagrangian_radius(np.array([0.05, 0.1, 0.25, 0.5]), a)
+    exact = plummer.enclosed_mass(radii, 1.0, a)
+    cells = np.abs(enclosed_mass(r, m, radii, cell_size=np.full(len(r), h)) / exact - 1)
+    centres = np.abs(enclosed_mass(r, m, radii) / exact - 1)
+    # measured: cells <= 8.1% (at r_0.05 = 1.4 cells), centres up to 73%
+    assert np.max(cells) < 0.09
+    assert np.max(cells) < 0.2 * np.max(centres)

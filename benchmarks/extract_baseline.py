@@ -1,0 +1,172 @@
+"""Extraction cost per snapshot against two plain baselines (issue 4, docs/benchmarks.md).
+
+For a synthetic STARFORGE series (``dcaf_extract.synthetic.write_series``) of N gas
+particles, times, side by side in one process:
+
+1. ``bare``: a bare h5py read of the fields the extraction needs (PartType0
+   Coordinates, Masses, Density, Potential; PartType5 ParticleIDs, Coordinates,
+   Velocities, BH_Mass/Masses, ProtoStellarAge);
+2. ``plain``: the same read plus the per-snapshot work written as plain h5py + numpy
+   (radii, enclosed masses inside fixed radii, equal-volume shells with their
+   percentile statistics, star records): the fastest straightforward script;
+3. ``extract``: ``dcaf_extract.pipeline.run_extraction`` on the same series (fresh
+   cache, given region radius so every snapshot is read once), split into the reader
+   (``series[i]``, through yt) and the analysis (``analyse_gas`` + ``star_records``).
+
+Two series over the same time span (n and 2n snapshots) give the cost per added
+snapshot, so start-up cancels. Usage::
+
+    .venv/bin/python benchmarks/extract_baseline.py --n-gas 200000 --n-snapshots 10
+"""
+
+import argparse
+import platform
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from dcaf_extract.gasmodel import TwoPhaseGasModel
+from dcaf_extract.pipeline import ExtractOptions, analyse_gas, run_extraction, star_records
+from dcaf_extract.retention import DEFAULT_FRACTIONS
+from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.shells import equal_volume_edges
+from dcaf_extract.synthetic import StarFormation, write_series
+
+GAS = TwoPhaseGasModel(M0=4000.0, R_pl0=1.5, t_ge=2.5, F_ret_max=2.5, t_exp=1.2, t0=0.5)
+REGION = 6.0
+
+
+def bare_read(path):
+    """Read the needed fields with h5py; return the arrays."""
+    with h5py.File(path, "r") as f:
+        g = f["PartType0"]
+        out = {k: g[k][()] for k in ("Coordinates", "Masses", "Density", "Potential")}
+        if "PartType5" in f:
+            s = f["PartType5"]
+            for k in ("ParticleIDs", "Coordinates", "Velocities", "ProtoStellarAge"):
+                out["s_" + k] = s[k][()]
+            out["s_mass"] = s["BH_Mass"][()] if "BH_Mass" in s else s["Masses"][()]
+        out["box"] = f["Header"].attrs["BoxSize"]
+    return out
+
+
+def plain_work(path, radii, edges):
+    """The per-snapshot work in plain numpy (code units = pc, Msun for the synthetic files)."""
+    d = bare_read(path)
+    c = np.full(3, 0.5 * float(d["box"]))
+    x = d["Coordinates"].astype(float) - c
+    r = np.sqrt(np.einsum("ij,ij->i", x, x))
+    m = d["Masses"].astype(float)
+    order = np.argsort(r)
+    rs = r[order]
+    cum = np.concatenate(([0.0], np.cumsum(m[order])))
+    enclosed = cum[np.searchsorted(rs, radii, side="right")]
+    k = np.searchsorted(edges, r, side="right") - 1
+    inside = (k >= 0) & (k < len(edges) - 1)
+    stats = []
+    kk = k[inside]
+    count = np.bincount(kk, minlength=len(edges) - 1)
+    start = np.concatenate(([0], np.cumsum(count)[:-1]))
+    q = np.array([0.0, 0.25, 0.5, 0.75, 1.0])[:, None]
+    pos = start + q * np.maximum(count - 1, 0)
+    lo = np.floor(pos).astype(np.int64)
+    hi = np.minimum(lo + 1, start + np.maximum(count - 1, 0))
+    for values in (d["Density"], d["Potential"]):
+        vv = values[inside].astype(float)
+        vs = vv[np.lexsort((vv, kk))]
+        lo_c, hi_c = np.clip(lo, 0, len(vs) - 1), np.clip(hi, 0, len(vs) - 1)
+        stats.append(vs[lo_c] + (vs[hi_c] - vs[lo_c]) * (pos - lo))
+    shell_mass = np.bincount(k[inside], weights=m[inside], minlength=len(edges) - 1)
+    stars = None
+    if "s_ParticleIDs" in d:
+        stars = (d["s_ParticleIDs"], d["s_Coordinates"] - c, d["s_Velocities"], d["s_mass"])
+    return enclosed, shell_mass, stats, stars
+
+
+def time_series(directory, radii):
+    series = SnapshotSeries.open(directory)
+    edges = equal_volume_edges(REGION, 20)
+    t = {"bare": 0.0, "plain": 0.0, "read": 0.0, "analysis": 0.0}
+    for p in series.paths:
+        t0 = time.perf_counter()
+        bare_read(p)
+        t["bare"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        plain_work(p, radii, edges)
+        t["plain"] += time.perf_counter() - t0
+    for i in range(len(series)):
+        t0 = time.perf_counter()
+        snap = series[i]
+        t1 = time.perf_counter()
+        analyse_gas(
+            snap,
+            snap.center,
+            radii=radii,
+            r_cal=radii[1],
+            edges=edges,
+            r_pl0=GAS.R_pl0,
+            enclosed_t0=np.ones(len(radii)),
+        )
+        star_records(snap, snap.center)
+        t["read"] += t1 - t0
+        t["analysis"] += time.perf_counter() - t1
+    out = Path(tempfile.mkdtemp(prefix="dcaf-bench-out-"))
+    try:
+        t0 = time.perf_counter()
+        run_extraction(series, out, options=ExtractOptions(region_radius=REGION))
+        t["extract"] = time.perf_counter() - t0
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    return t
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--n-gas", type=int, default=200_000)
+    ap.add_argument("--n-snapshots", type=int, default=10, help="the short series (n and 2n)")
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args()
+    radii = np.asarray([0.5, 0.8, 1.2, 1.9, 2.9, 4.2])
+    base = Path(tempfile.mkdtemp(prefix="dcaf-bench-"))
+    rows = {}
+    try:
+        for n in (args.n_snapshots, 2 * args.n_snapshots):
+            times = np.linspace(0.3, 4.5, n)
+            d = base / f"n{n}"
+            write_series(
+                d,
+                layout="starforge",
+                gas=GAS,
+                stars=StarFormation(M_star=500.0),
+                times_myr=times,
+                seed=args.seed,
+                n_gas=args.n_gas,
+            )
+            time_series(d, radii)  # warm the page cache and yt's index files
+            rows[n] = time_series(d, radii)
+    finally:
+        shutil.rmtree(base, ignore_errors=True)
+    n1, n2 = sorted(rows)
+    print(
+        f"machine: {platform.node()} {platform.processor() or platform.machine()}, "
+        f"python {platform.python_version()}; N_gas = {args.n_gas}, fractions "
+        f"{DEFAULT_FRACTIONS}"
+    )
+    print(f"| stage | total, n={n1} (s) | total, n={n2} (s) | per added snapshot (ms) |")
+    print("|---|---|---|---|")
+    per = {}
+    for key in ("bare", "plain", "read", "analysis", "extract"):
+        per[key] = 1e3 * (rows[n2][key] - rows[n1][key]) / (n2 - n1)
+        print(f"| {key} | {rows[n1][key]:.3f} | {rows[n2][key]:.3f} | {per[key]:.1f} |")
+    print(
+        f"extract / plain per snapshot: {per['extract'] / per['plain']:.2f}x; "
+        f"analysis alone / plain: {per['analysis'] / per['plain']:.2f}x"
+    )
+
+
+if __name__ == "__main__":
+    main()
