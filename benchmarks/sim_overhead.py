@@ -245,17 +245,40 @@ def main(argv=None):
     return 0
 
 
-def _write_docs(table):
+SUBHEADING = "### Overhead against a bare evolve_model"
+
+
+def write_subsection(subheading, body):
+    """Replace (or add) ``subheading`` inside the runner's section of docs/benchmarks.md.
+
+    Other helpers own the other ``## `` sections of that file: only the text
+    between ``subheading`` and the next ``### `` or ``## `` heading changes.
+    """
     path = ROOT / "docs" / "benchmarks.md"
     text = path.read_text() if path.exists() else "# Benchmarks\n"
-    section = f"{HEADING}\n\nWritten by `benchmarks/sim_overhead.py --write-docs`.\n\n{table}\n"
-    start = text.find(HEADING)
-    if start < 0:
-        text = text.rstrip("\n") + "\n\n" + section
+    if HEADING not in text:
+        text = text.rstrip("\n") + f"\n\n{HEADING}\n"
+    sec_start = text.index(HEADING)
+    sec_end = text.find("\n## ", sec_start + len(HEADING))
+    sec_end = len(text) if sec_end < 0 else sec_end + 1
+    section = text[sec_start:sec_end]
+    block = f"{subheading}\n\n{body.strip()}\n\n"
+    i = section.find(subheading)
+    if i < 0:
+        section = section.rstrip("\n") + "\n\n" + block
     else:
-        nxt = text.find("\n## ", start + len(HEADING))
-        text = text[:start] + section + ("" if nxt < 0 else text[nxt:])
-    path.write_text(text)
+        j = min(
+            (k for k in (section.find("\n### ", i + 1), section.find("\n## ", i + 1)) if k >= 0),
+            default=len(section),
+        )
+        section = section[:i] + block + section[j:].lstrip("\n")
+    rest = text[sec_end:].lstrip("\n")
+    text = text[:sec_start] + section.rstrip("\n") + "\n" + ("\n" + rest if rest else "")
+    path.write_text(text.rstrip("\n") + "\n")
+
+
+def _write_docs(table):
+    write_subsection(SUBHEADING, table)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import sim_overhead
 
-HEADING = "### dcaf-sim runner: one grid realization"
+HEADING = "### One grid realization: the step rule against the fixed 1/64 Myr step"
 
 
 def grid_config(t_end):
@@ -73,23 +73,7 @@ def main(argv=None):
     table = "\n".join(lines)
     print(table)
     if args.write_docs:
-        path = sim_overhead.ROOT / "docs" / "benchmarks.md"
-        text = path.read_text() if path.exists() else "# Benchmarks\n"
-        section = f"{HEADING}\n\n{table}\n"
-        start = text.find(HEADING)
-        if start < 0:
-            # inside the runner's section: right after it (before the next "## ")
-            runner = text.find(sim_overhead.HEADING)
-            if runner < 0:
-                text = text.rstrip("\n") + "\n\n" + section
-            else:
-                nxt = text.find("\n## ", runner + len(sim_overhead.HEADING))
-                nxt = len(text) if nxt < 0 else nxt + 1
-                text = text[:nxt].rstrip("\n") + "\n\n" + section + "\n" + text[nxt:]
-        else:
-            nxt = text.find("\n#", start + len(HEADING))
-            text = text[:start] + section + ("" if nxt < 0 else text[nxt:])
-        path.write_text(text.rstrip("\n") + "\n")
+        sim_overhead.write_subsection(HEADING, table)
     return 0
 
 
