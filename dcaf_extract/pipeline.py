@@ -5,11 +5,15 @@ interrupted run resumes and gives identical tables):
 
 1. **Region** (only when no region radius is given): the stars of every
    snapshot, for the 90% stellar-mass radius. Uses ``series.read_stars(i)``
-   when the series offers a stars-only read; otherwise it reads the snapshot.
+   when the series offers a stars-only read; otherwise it reads the snapshot
+   and "spills" the few gas arrays the later passes need (radius, mass,
+   density, potential, cell size: 40 bytes per element) into the cache, up to
+   ``spill_limit`` bytes per snapshot, so that no snapshot is read twice.
+   The spills are deleted once the tables are written.
 2. **Onset**: the t0 snapshot fixes the retention radii r_i (fractions of its
    whole gas mass, or of the gas within ``total_radius``), the calibration
-   radius r_cal and R_pl0 (onset shape fit). The same read also yields the t0
-   snapshot's full result, so the next pass does not read it again.
+   radius r_cal and R_pl0 (onset shape fit). When it has to read the snapshot,
+   the same read also yields the t0 snapshot's gas-pass result.
 3. **Gas**: every other snapshot, once: enclosed masses inside r_i and r_cal,
    equal-volume shell profiles of density and potential, the per-snapshot
    Plummer fit (R_pl, S), the shell means of the unit Plummer potential for the
@@ -70,10 +74,13 @@ from .shells import (
 
 __all__ = [
     "CACHE_DIR",
+    "DEFAULT_SPILL_LIMIT",
     "ExtractOptions",
     "ExtractionResult",
     "analyse_gas",
+    "analyse_gas_arrays",
     "cell_sizes",
+    "gas_arrays",
     "star_records",
     "run_extraction",
 ]
@@ -83,7 +90,12 @@ log = logging.getLogger(__name__)
 #: Cache sub-directory of the output directory.
 CACHE_DIR = ".cache"
 #: Bump when a cached result's content changes meaning.
-_CACHE_VERSION = 1
+_CACHE_VERSION = 2
+#: Default largest gas snapshot (bytes of spilled arrays) the region pass keeps on disk
+#: for the gas pass, so that pass need not read the snapshot again.
+DEFAULT_SPILL_LIMIT = 128 * 2**20
+#: Bytes per spilled gas element (r, mass, density, potential, cell size; float64).
+_SPILL_BYTES_PER_ELEMENT = 40
 
 
 @dataclass(frozen=True)
@@ -230,24 +242,49 @@ def cell_sizes(snapshot, mode="auto"):
     return np.asarray(h, dtype=float)
 
 
-def analyse_gas(
-    snapshot,
-    center,
+def gas_arrays(snapshot, center, *, cell_mass="auto"):
+    """The gas arrays the per-snapshot work needs, as a dict of numpy arrays.
+
+    Keys: ``time`` (Myr), ``r`` (pc about ``center``), ``mass`` (Msun), ``density``
+    (Msun/pc^3), and where present ``potential`` ((km/s)^2) and ``cell_size`` (pc, only
+    when masses are spread over cells: :func:`cell_sizes`).
+    """
+    gas = snapshot.gas
+    out = {
+        "time": np.float64(snapshot.time),
+        "r": radii_about(gas.position, center),
+        "mass": np.asarray(gas.mass, dtype=float),
+        "density": np.asarray(gas.density, dtype=float),
+    }
+    if gas.potential is not None:
+        out["potential"] = np.asarray(gas.potential, dtype=float)
+    h = cell_sizes(snapshot, cell_mass)
+    if h is not None:
+        out["cell_size"] = h
+    return out
+
+
+def analyse_gas(snapshot, center, *, cell_mass="auto", **context):
+    """Per-snapshot gas work (SPEC 1.1-1.3) on one snapshot: :func:`analyse_gas_arrays`."""
+    return analyse_gas_arrays(gas_arrays(snapshot, center, cell_mass=cell_mass), **context)
+
+
+def analyse_gas_arrays(
+    arrays,
     *,
     radii,
     r_cal,
     edges,
     r_pl0=None,
     enclosed_t0=None,
-    cell_mass="auto",
     G=G_PC_KMS2_PER_MSUN,
 ):
-    """Per-snapshot gas work (SPEC 1.1-1.3) on one snapshot.
+    """Per-snapshot gas work (SPEC 1.1-1.3) on the arrays of :func:`gas_arrays`.
 
     Parameters
     ----------
-    snapshot : Snapshot
-    center : (3,) float, pc
+    arrays : dict
+        From :func:`gas_arrays`.
     radii : (m,) float
         Fixed retention radii, pc.
     r_cal : float
@@ -258,20 +295,18 @@ def analyse_gas(
         Onset Plummer radius, pc: with ``enclosed_t0`` enables the per-snapshot fit.
     enclosed_t0 : (m,) float, optional
         Onset enclosed masses, Msun.
-    cell_mass : str
-        See :class:`ExtractOptions`.
 
     Returns
     -------
-    dict of numpy arrays / scalars (see the keys below), cacheable with ``np.savez``.
+    dict of numpy arrays / scalars, cacheable with ``np.savez``: enclosed masses,
+    shell profiles, (R_pl, S) and the shell means of the unit Plummer potential.
     """
-    gas = snapshot.gas
-    r = radii_about(gas.position, center)
-    mass = np.asarray(gas.mass, dtype=float)
-    h = cell_sizes(snapshot, cell_mass)
+    r = arrays["r"]
+    mass = arrays["mass"]
+    h = arrays.get("cell_size")
     enclosed = enclosed_mass(r, mass, np.append(radii, [r_cal, edges[-1]]), cell_size=h)
     out = {
-        "time": np.float64(snapshot.time),
+        "time": np.float64(arrays["time"]),
         "enclosed": enclosed[:-2],
         "enclosed_cal": np.float64(enclosed[-2]),
         "gas_mass_region": np.float64(enclosed[-1]),
@@ -281,7 +316,7 @@ def analyse_gas(
     if h is not None:  # AMR: the shell masses from the same spread profile
         shell_mass = np.diff(enclosed_mass(r, mass, edges, cell_size=h))
         dens = shell_mass / shell_volumes(edges)
-    dstats = shell_statistics(r, gas.density, edges, weights=mass)
+    dstats = shell_statistics(r, arrays["density"], edges, weights=mass)
     out.update(
         count=dstats.count,
         shell_mass=shell_mass,
@@ -289,10 +324,10 @@ def analyse_gas(
         density_percentiles=dstats.percentiles,
         rms_radius=shell_rms_radius(r, mass, edges),
     )
-    has_pot = gas.potential is not None
+    has_pot = "potential" in arrays
     out["has_potential"] = np.bool_(has_pot)
     if has_pot:
-        pstats = shell_statistics(r, gas.potential, edges, weights=mass)
+        pstats = shell_statistics(r, arrays["potential"], edges, weights=mass)
         out["potential_mean"] = pstats.mean
         out["potential_percentiles"] = pstats.percentiles
     if r_pl0 is not None and enclosed_t0 is not None:
@@ -420,29 +455,49 @@ def _read_stars(series, i):
     return series[i], True
 
 
-def _stars_task(series, i, cache_dir, key, center, region_fraction):
+def _stars_task(series, i, cache_dir, key, center, region_fraction, spill):
+    """Region pass: the stars of snapshot i; a full read also spills the gas arrays."""
     cached = _load(cache_dir, key)
     if cached is not None:
         return cached, 0
-    snap, _full = _read_stars(series, i)
+    snap, full = _read_stars(series, i)
     c = analysis_center(snap, center)
     res = star_records(snap, c, region_fraction=region_fraction)
     res["center"] = c
+    spill_key, cell_mass, limit = spill
+    if full and spill_key is not None and snap.gas.n * _SPILL_BYTES_PER_ELEMENT <= limit:
+        _save(cache_dir, spill_key, gas_arrays(snap, c, cell_mass=cell_mass))
     _save(cache_dir, key, res)
     return res, 1
 
 
-def _gas_task(series, i, cache_dir, key, center, context, snapshot=None):
+def _gas_task(series, i, cache_dir, key, center, context, snapshot=None, spill=None):
+    """Gas pass: from the cache, else from the region pass's spill, else by reading."""
     cached = _load(cache_dir, key)
     if cached is not None:
         return cached, 0
-    snap = series[i] if snapshot is None else snapshot
-    c = analysis_center(snap, center)
-    res = _prefixed(analyse_gas(snap, c, **context), "gas_")
-    res.update(_prefixed(star_records(snap, c), "star_"))
-    res["center"] = c
+    arrays = stars = None
+    nread = 0
+    if snapshot is None and spill is not None:
+        spill_key, star_key = spill
+        arrays = _load(cache_dir, spill_key)
+        stars = None if arrays is None else _load(cache_dir, star_key)
+    if arrays is None or stars is None:
+        snap = snapshot
+        if snap is None:
+            snap, nread = series[i], 1
+        c = analysis_center(snap, center)
+        arrays = gas_arrays(snap, c, cell_mass=context["cell_mass"])
+        stars = star_records(snap, c)
+        stars["center"] = c
+    ctx = {k: v for k, v in context.items() if k != "cell_mass"}
+    res = _prefixed(analyse_gas_arrays(arrays, **ctx), "gas_")
+    res.update(
+        _prefixed({k: v for k, v in stars.items() if k not in ("center", "r_region")}, "star_")
+    )
+    res["center"] = np.asarray(stars["center"], dtype=float)
     _save(cache_dir, key, res)
-    return res, 0 if snapshot is not None else 1
+    return res, nread
 
 
 def _run_tasks(func, calls, *, workers, progress, desc):
@@ -498,7 +553,39 @@ def _file_info(series):
     ]
 
 
-def run_extraction(series, outdir, *, options=None, workers=1, progress=False, extra_meta=None):
+def _onset(arrays, options, path):
+    """Retention radii, calibration radius and R_pl0 from the onset gas arrays."""
+    r, m, h = arrays["r"], arrays["mass"], arrays.get("cell_size")
+    if options.total_radius is not None:
+        keep = r <= options.total_radius
+        r, m = r[keep], m[keep]
+        h = None if h is None else h[keep]
+    if len(m) == 0:
+        raise ValueError(f"{path}: no gas at the onset snapshot")
+    radii = lagrangian_radii(r, m, options.fractions, cell_size=h)
+    r_cal = float(lagrangian_radii(r, m, [options.f_cal], cell_size=h)[0])
+    enclosed0 = enclosed_mass(r, m, radii, cell_size=h)
+    r_pl0, amp = fit_onset_radius(radii, enclosed0, onset_residual=options.onset_residual)
+    return {
+        "radii": radii,
+        "r_cal": np.float64(r_cal),
+        "enclosed0": enclosed0,
+        "R_pl0": np.float64(r_pl0),
+        "amplitude": np.float64(amp),
+        "total_mass": np.float64(m.sum()),
+    }
+
+
+def run_extraction(
+    series,
+    outdir,
+    *,
+    options=None,
+    workers=1,
+    progress=False,
+    extra_meta=None,
+    spill_limit=DEFAULT_SPILL_LIMIT,
+):
     """Extract the tables of SPEC 1.6 from a snapshot series into ``outdir``.
 
     Parameters
@@ -516,6 +603,11 @@ def run_extraction(series, outdir, *, options=None, workers=1, progress=False, e
         tqdm progress bars on stderr.
     extra_meta : dict, optional
         Added to the provenance (e.g. the input directory and the command).
+    spill_limit : int
+        When the region pass must read whole snapshots (no stars-only read), it keeps
+        the gas arrays of snapshots up to this many bytes in the cache for the gas
+        pass, so each snapshot is read once; larger snapshots are read again. The
+        spilled arrays are deleted once the tables are written. Does not change results.
 
     Returns
     -------
@@ -537,17 +629,22 @@ def run_extraction(series, outdir, *, options=None, workers=1, progress=False, e
     center_arr = None if center is None else np.asarray(center, dtype=float)
     reads = 0
 
-    # pass 1: region
+    # pass 1: region (a full read here spills the gas arrays for pass 3)
+    spill_ctx = {"center": center, "cell_mass": options.cell_mass}
+    spill_keys = [_key(series, i, "spill", spill_ctx) for i in range(n)]
+    star_keys = [None] * n
     if options.region_radius is None:
         ctx = {"center": center, "fraction": options.region_fraction}
+        star_keys = [_key(series, i, "stars", ctx) for i in range(n)]
         calls = [
             (
                 series,
                 i,
                 cache_dir,
-                _key(series, i, "stars", ctx),
+                star_keys[i],
                 center_arr,
                 options.region_fraction,
+                (spill_keys[i], options.cell_mass, spill_limit),
             )
             for i in range(n)
         ]
@@ -556,12 +653,13 @@ def run_extraction(series, outdir, *, options=None, workers=1, progress=False, e
         )
         reads += sum(r for _, r in star_pass)
         r_region = region_radius([float(res["r_region"]) for res, _ in star_pass])
+        del star_pass
     else:
         r_region = float(options.region_radius)
     edges = equal_volume_edges(r_region, options.n_shells)
     log.info("analysis region radius %.6g pc", r_region)
 
-    # pass 2: onset
+    # pass 2: onset (from the spill, or one read kept in memory for pass 3)
     onset_ctx = {
         "center": center,
         "total_radius": options.total_radius,
@@ -574,30 +672,15 @@ def run_extraction(series, outdir, *, options=None, workers=1, progress=False, e
     onset = _load(cache_dir, onset_key)
     snap0 = None
     if onset is None:
-        snap0 = series[i0]
-        reads += 1
-        c0 = analysis_center(snap0, center_arr)
-        r = radii_about(snap0.gas.position, c0)
-        m = np.asarray(snap0.gas.mass, dtype=float)
-        h = cell_sizes(snap0, options.cell_mass)
-        if options.total_radius is not None:
-            keep = r <= options.total_radius
-            r, m = r[keep], m[keep]
-            h = None if h is None else h[keep]
-        if len(m) == 0:
-            raise ValueError(f"{series.paths[i0]}: no gas at the onset snapshot")
-        radii = lagrangian_radii(r, m, options.fractions, cell_size=h)
-        r_cal = float(lagrangian_radii(r, m, [options.f_cal], cell_size=h)[0])
-        enclosed0 = enclosed_mass(r, m, radii, cell_size=h)
-        r_pl0, amp = fit_onset_radius(radii, enclosed0, onset_residual=options.onset_residual)
-        onset = {
-            "radii": radii,
-            "r_cal": np.float64(r_cal),
-            "enclosed0": enclosed0,
-            "R_pl0": np.float64(r_pl0),
-            "amplitude": np.float64(amp),
-            "total_mass": np.float64(m.sum()),
-        }
+        arrays0 = _load(cache_dir, spill_keys[i0])
+        if arrays0 is None:
+            snap0 = series[i0]
+            reads += 1
+            arrays0 = gas_arrays(
+                snap0, analysis_center(snap0, center_arr), cell_mass=options.cell_mass
+            )
+        onset = _onset(arrays0, options, series.paths[i0])
+        del arrays0
         _save(cache_dir, onset_key, onset)
     radii = np.asarray(onset["radii"], dtype=float)
     r_pl0 = float(onset["R_pl0"])
@@ -611,16 +694,17 @@ def run_extraction(series, outdir, *, options=None, workers=1, progress=False, e
     }
     gas_ctx = {"center": center, **_context_json(context)}
     keys = [_key(series, i, "gas", gas_ctx) for i in range(n)]
+    spills = [None if star_keys[i] is None else (spill_keys[i], star_keys[i]) for i in range(n)]
 
     # pass 3: gas (the onset snapshot first, from memory when it was just read)
     results = [None] * n
     results[i0], nread = _gas_task(
-        series, i0, cache_dir, keys[i0], center_arr, context, snapshot=snap0
+        series, i0, cache_dir, keys[i0], center_arr, context, snap0, spills[i0]
     )
     reads += nread
     del snap0
     others = [i for i in range(n) if i != i0]
-    calls = [(series, i, cache_dir, keys[i], center_arr, context) for i in others]
+    calls = [(series, i, cache_dir, keys[i], center_arr, context, None, spills[i]) for i in others]
     for i, (res, nread) in zip(
         others,
         _run_tasks(_gas_task, calls, workers=workers, progress=progress, desc="gas"),
@@ -799,6 +883,8 @@ def run_extraction(series, outdir, *, options=None, workers=1, progress=False, e
             files[name] = dest
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    for key in spill_keys:
+        (cache_dir / f"{key}.npz").unlink(missing_ok=True)
 
     gas_table = {"t": t_rel[after], "M_pl": m0 * s[after], "R_pl": r_pl[after], "S": s[after]}
     return ExtractionResult(

@@ -31,7 +31,7 @@ def extracted(npz_dir, tmp_path_factory):
 
 
 def test_accuracy(extracted):
-    _series, _out, res = extracted
+    _series, out, res = extracted
     b = res.benchmark
     t_rel = TIMES[1:] - T0
     np.testing.assert_allclose(res.gas_table["t"], t_rel, atol=1e-12)
@@ -51,8 +51,9 @@ def test_accuracy(extracted):
     assert b["M_star"] == pytest.approx(STARS["m_star"], rel=1e-12)
     assert b["N_star"] == 2500
     assert b["t0_sim"] == T0
-    # each snapshot was read once: the onset read is reused, the region pass reads stars
-    assert res.reads == 2 * len(TIMES)
+    # each snapshot read once: the region pass spills the gas arrays for the gas pass
+    assert res.reads == len(TIMES)
+    assert not list((out / ".cache").glob("spill-*"))  # spills removed after the tables
 
 
 def test_tables_round_trip(extracted):
