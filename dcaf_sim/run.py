@@ -311,6 +311,10 @@ class _Run:
         self._kick_factor = None
         r = config.run
         if r.integrator == "petar":
+            from .integrators.petar import PETAR_INSTALL_HINT, PetarMissingError, petar_available
+
+            if not petar_available():  # before any file is written
+                raise PetarMissingError(f"[run] integrator = 'petar': {PETAR_INSTALL_HINT}")
             self.dt_soft = (
                 float(self.schedule.dt_bridge.min()) / timesteps.DEFAULT_NBODY_RATIO
                 if r.dt_soft == "auto"

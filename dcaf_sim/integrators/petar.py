@@ -27,8 +27,8 @@ PETAR_INSTALL_HINT = (
 )
 
 
-class PetarMissingError(ImportError):
-    """amuse-petar is not importable."""
+class PetarMissingError(ImportError, ValueError):
+    """amuse-petar is not importable (a ValueError too: the CLI reports it in one line)."""
 
 
 def petar_available():

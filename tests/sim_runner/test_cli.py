@@ -69,3 +69,32 @@ def test_errors_are_one_line(tmp_path, capsys):
     assert "either CONFIG.toml or --from-extract" in capsys.readouterr().err
     assert cli.main(["show", str(tmp_path / "none.h5")]) == 1
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_petar_missing_is_one_line_before_anything_runs(tmp_path, capsys):
+    from dcaf_sim.integrators.petar import petar_available
+
+    if petar_available():
+        pytest.skip("amuse-petar is installed")
+    cfg = tmp_path / "petar.toml"
+    cfg.write_text(TOML.replace("seed = 5", 'seed = 5\nintegrator = "petar"'))
+    out = tmp_path / "p.h5"
+    assert cli.main(["run", str(cfg), "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "pip install 'dcaf[petar]'" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+@pytest.mark.amuse
+def test_show_json(tmp_path, capsys):
+    import json
+
+    cfg = tmp_path / "run.toml"
+    cfg.write_text(TOML.replace("t_end = 0.5", "t_end = 0.25"))
+    out = tmp_path / "RUN.h5"
+    assert cli.main(["run", str(cfg), "-o", str(out), "--no-progress"]) == 0
+    capsys.readouterr()
+    assert cli.main(["show", str(out), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["complete"] is True and s["n_outputs"] == 3 and s["final_time_myr"] == 0.25
+    assert s["max_abs_energy_error"] < 1e-3 and s["integrator"] == "ph4"
