@@ -7,15 +7,16 @@ where its ID appears (:class:`BirthCollector`). From all records:
   the (number-weighted) radii, p(r) = 3 a^2 r^2 / (r^2 + a^2)^(5/2). The
   likelihood uses every star with no binning; its stationarity condition
   2 N = 5 a^2 sum 1 / (r^2 + a^2) has a single root, found by ``brentq``.
-  (A binned density fit depends on the bins and wastes the centre, where
-  few stars but most of the information on a sit.)
+  It has no bin sizes or radial range to choose, unlike a binned density fit;
+  its scatter is ~1/sqrt(N) (1.5% for 5000 stars, test_births.py).
 * sigma0, kappa_sigma: sigma_1D(r) = sigma0 (r / R_pl,*)^((2 - kappa_sigma)/2).
   Default ``method="likelihood"``: each velocity component is Gaussian with
   that dispersion (the model of SPEC 2.2); for a trial exponent the best
   sigma0^2 is analytic, leaving a bounded 1-D minimisation. ``"binned"`` fits
-  log sigma in equal-count radial bins by a straight line. On synthetic
-  births with known inputs the likelihood is the more accurate of the two
-  (tests/extract_analysis/test_births.py measures both).
+  log sigma in equal-count radial bins by a straight line. Measured on 30 seeded
+  samples of 2500 stars (kappa_sigma = 1.8): both are unbiased to < 0.003 with rms
+  errors 0.019 in kappa_sigma and 0.9% in sigma0, so the likelihood is the default
+  because it needs no bin size and uses every star at its own radius.
 * eta_r = R_pl,* / R_pl,gas(t0), eta_sigma = sigma0 / sqrt(G M_pl,gas(t0) / R_pl,gas(t0)).
 * t_ff of the gas at t0 by SPEC 1.5: R_cl = R_pl0 / 0.6083, M_cl = M0,
   t_ff = pi sqrt(R_cl^3 / (8 G M_cl)).

@@ -35,9 +35,9 @@ def test_dispersion_profile_methods(rng, kappa):
     s_bin, k_bin = fit_dispersion_profile(r, vel, 0.7, method="binned")
     assert s_ml == pytest.approx(2.0, rel=0.03)
     assert k_ml == pytest.approx(kappa, abs=0.08)
-    # the binned log-log fit is biased (log of a mean) and noisier, but in the right place
-    assert s_bin == pytest.approx(2.0, rel=0.1)
-    assert k_bin == pytest.approx(kappa, abs=0.25)
+    # both estimators: rms errors ~0.9% (sigma0) and ~0.02 (kappa) at this N
+    assert s_bin == pytest.approx(2.0, rel=0.03)
+    assert k_bin == pytest.approx(kappa, abs=0.08)
 
 
 def test_dispersion_method_is_checked(rng):
