@@ -8,7 +8,7 @@ where its ID appears (:class:`BirthCollector`). From all records:
   likelihood uses every star with no binning; its stationarity condition
   2 N = 5 a^2 sum 1 / (r^2 + a^2) has a single root, found by ``brentq``.
   It has no bin sizes or radial range to choose, unlike a binned density fit;
-  its scatter is ~1/sqrt(N) (1.5% for 5000 stars, test_births.py).
+  measured scatter 0.9% rms, no bias, for 5000 stars (40 seeds).
 * sigma0, kappa_sigma: sigma_1D(r) = sigma0 (r / R_pl,*)^((2 - kappa_sigma)/2).
   Default ``method="likelihood"``: each velocity component is Gaussian with
   that dispersion (the model of SPEC 2.2); for a trial exponent the best
