@@ -234,21 +234,24 @@ def amuse_G():
 _AMUSE_G = None
 
 
-def _pair_potential(x_new, m_new, x_old, m_old, eps2):
-    """sum_i m_i phi_old(x_i) + mutual energy of the new stars (softened), Msun (km/s)^2."""
+def _pair_potential(x_new, m_new, x_old, m_old, eps2, *, chunk=256):
+    """sum_i m_i phi_old(x_i) + mutual energy of the new stars (softened), Msun (km/s)^2.
+
+    Direct sums in chunks of ``chunk`` new stars (memory O(chunk * n)).
+    """
     G = amuse_G()
-    e = 0.0
-    if x_old.shape[0]:
-        for lo in range(0, x_new.shape[0], 256):
-            d2 = np.sum((x_new[lo : lo + 256, None, :] - x_old[None, :, :]) ** 2, axis=-1)
-            e -= G * float(
-                np.sum(m_new[lo : lo + 256, None] * m_old[None, :] / np.sqrt(d2 + eps2))
-            )
-    if x_new.shape[0] > 1:
-        d2 = np.sum((x_new[:, None, :] - x_new[None, :, :]) ** 2, axis=-1) + eps2
-        np.fill_diagonal(d2, np.inf)
-        e -= 0.5 * G * float(np.sum(m_new[:, None] * m_new[None, :] / np.sqrt(d2)))
-    return e
+    e_old = e_new = 0.0
+    n_new = x_new.shape[0]
+    for lo in range(0, n_new, chunk):
+        xi, mi = x_new[lo : lo + chunk], m_new[lo : lo + chunk]
+        if x_old.shape[0]:
+            d2 = np.sum((xi[:, None, :] - x_old[None, :, :]) ** 2, axis=-1)
+            e_old -= float(np.sum(mi[:, None] * m_old[None, :] / np.sqrt(d2 + eps2)))
+        if n_new > 1:
+            d2 = np.sum((xi[:, None, :] - x_new[None, :, :]) ** 2, axis=-1) + eps2
+            d2[np.arange(mi.size), lo + np.arange(mi.size)] = np.inf  # no self-energy
+            e_new -= 0.5 * float(np.sum(mi[:, None] * m_new[None, :] / np.sqrt(d2)))
+    return G * (e_old + e_new)
 
 
 class _StepHook:
