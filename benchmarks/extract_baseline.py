@@ -124,11 +124,63 @@ def time_series(directory, radii):
     return t
 
 
+def _rss_bytes():
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+def _memory_child(directory, index, queue):
+    import resource
+
+    series = SnapshotSeries.open(directory)
+    path = series.paths[index]
+    with h5py.File(path, "r") as f:
+        names = ["PartType0/" + k for k in ("Coordinates", "Masses", "Density", "Potential")]
+        names += [
+            "PartType5/" + k
+            for k in ("ParticleIDs", "Coordinates", "Velocities", "ProtoStellarAge", "BH_Mass")
+        ]
+        field_bytes = sum(f[k].nbytes for k in names if k in f)
+    edges = equal_volume_edges(REGION, 20)
+    radii = np.asarray([0.5, 0.8, 1.2, 1.9, 2.9, 4.2])
+    base = _rss_bytes()
+    snap = series[index]
+    analyse_gas(
+        snap,
+        snap.center,
+        radii=radii,
+        r_cal=radii[1],
+        edges=edges,
+        r_pl0=GAS.R_pl0,
+        enclosed_t0=np.ones(len(radii)),
+    )
+    star_records(snap, snap.center)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    queue.put((field_bytes, peak - base, base))
+
+
+def peak_memory(directory, index):
+    """(bytes of the fields in the file, peak RSS growth of read + analysis) in a fresh process."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    p = ctx.Process(target=_memory_child, args=(str(directory), index, q))
+    p.start()
+    out = q.get()
+    p.join()
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n-gas", type=int, default=200_000)
     ap.add_argument("--n-snapshots", type=int, default=10, help="the short series (n and 2n)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--memory", action="store_true", help="also peak memory of one snapshot")
     args = ap.parse_args()
     radii = np.asarray([0.5, 0.8, 1.2, 1.9, 2.9, 4.2])
     base = Path(tempfile.mkdtemp(prefix="dcaf-bench-"))
@@ -148,6 +200,8 @@ def main():
             )
             time_series(d, radii)  # warm the page cache and yt's index files
             rows[n] = time_series(d, radii)
+            if args.memory and n == args.n_snapshots:
+                mem = peak_memory(d, n - 1)
     finally:
         shutil.rmtree(base, ignore_errors=True)
     n1, n2 = sorted(rows)
@@ -166,6 +220,13 @@ def main():
         f"extract / plain per snapshot: {per['extract'] / per['plain']:.2f}x; "
         f"analysis alone / plain: {per['analysis'] / per['plain']:.2f}x"
     )
+    if args.memory:
+        fb, grow, base = mem
+        print(
+            f"peak memory of one snapshot (read + analysis): {grow / 2**20:.1f} MiB above "
+            f"{base / 2**20:.1f} MiB after imports; fields in the file {fb / 2**20:.1f} MiB "
+            f"({grow / fb:.2f}x)"
+        )
 
 
 if __name__ == "__main__":

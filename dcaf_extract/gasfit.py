@@ -18,8 +18,8 @@ Three steps, each a plain function of arrays:
    Weights: inverse Poisson variances by default (``weighting="poisson"``).
    Limitation (inherent in the method): once the gas has expanded so far that
    every r_i << R_pl, g(r_i; R) ~ (r_i / R)^3 and only S R^-3 is constrained;
-   R_pl and S then scatter together (a few per cent beyond R_pl ~ 3 R_pl0 with
-   5e4 particles), while the retention they reconstruct stays accurate.
+   R_pl and S then scatter together (beyond R_pl ~ 3 R_pl0, typically 3% and up
+   to 10% with 5e4 particles), while the retention they reconstruct stays accurate.
 3. :func:`fit_global_mass`: M0 by linear least squares of M0 S(t) g(r_i; R_pl(t))
    against the measured enclosed masses, all shells and snapshots together.
 

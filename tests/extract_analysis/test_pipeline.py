@@ -131,3 +131,13 @@ def test_missing_column_named(tmp_path):
     )
     with pytest.raises(ValueError, match=r"gas_table.ecsv: missing column 'M_pl'"):
         tables.read_gas_table(tmp_path)
+
+
+def test_progress_bar_on_stderr(extracted, npz_dir, capsys):
+    _series, out, _res = extracted
+    run_extraction(NpzSeries(npz_dir[0]), out, progress=True)
+    err = capsys.readouterr().err
+    assert "stars:" in err and f"/{len(TIMES)} " in err  # region pass over all
+    assert f"/{len(TIMES) - 1} " in err and "gas:" in err
+    run_extraction(NpzSeries(npz_dir[0]), out, progress=False)
+    assert capsys.readouterr().err == ""
