@@ -43,6 +43,11 @@ def test_ph4_settings_state_and_exact_time(rng):
         assert abs(e1 / e0 - 1) < 1e-5
         moved = code.get_positions()
         assert np.abs(moved - x).max() > 1e-3  # it did integrate
+        code.set_state(position=x, velocity=-v)
+        st = code.get_state()
+        np.testing.assert_allclose(st["position"], x, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(st["velocity"], -v, rtol=0, atol=1e-14)
+        assert code.n_stars == 64 and code.step_count() > 0
     assert code.code is None  # the context manager stopped the worker
 
 
