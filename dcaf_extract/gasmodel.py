@@ -47,6 +47,8 @@ def collapse_timescale(t_ge, t0, r_peak, r_pl0):
     Infinite when the gas does not contract (R_pl(t_ge) = R_pl0).
     """
     q = 1.0 - (r_peak / r_pl0) ** 2
+    if -1e-12 < q < 0:  # F_ret,max = 1 (no contraction): r_peak = r_pl0 up to rounding
+        q = 0.0
     if q < 0:
         raise ValueError(
             f"R_pl(t_ge) = {r_peak} pc exceeds R_pl0 = {r_pl0} pc: the model needs contraction "
