@@ -187,7 +187,7 @@ def main():
     rows = {}
     try:
         for n in (args.n_snapshots, 2 * args.n_snapshots):
-            times = np.linspace(0.3, 4.5, n)
+            times = np.concatenate(([0.3], np.linspace(0.5, 4.5, n - 1)))  # t0 = 0.5
             d = base / f"n{n}"
             write_series(
                 d,

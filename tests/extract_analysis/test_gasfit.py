@@ -108,3 +108,18 @@ def test_two_phase_needs_post_peak_snapshot():
     f = model_retention(TRUE, t, ri)
     with pytest.raises(ValueError, match="after the retention peak"):
         fit_two_phase(t, ri, f, f[:, 0], r_pl0=TRUE.R_pl0, m0=TRUE.M0)
+
+
+def test_two_phase_pure_expansion():
+    """Gas that only expands: the peak is at t0, F_ret,max = 1, no collapse (tau_col = inf)."""
+    t = np.linspace(0.0, 3.0, 16)
+    r0 = 1.2
+    ri = plummer.lagrangian_radius(np.array(DEFAULT_FRACTIONS), r0)
+    r_t = r0 * np.exp(t / 0.8)
+    f = plummer.enclosed_fraction(ri[None, :], r_t[:, None]) / plummer.enclosed_fraction(ri, r0)
+    cal_r = plummer.lagrangian_radius(0.1, r0)
+    cal = plummer.enclosed_fraction(cal_r, r_t) / 0.1
+    fit = fit_two_phase(t, ri, f, cal, r_pl0=r0, m0=100.0)
+    assert fit.peak_index == 0 and fit.model.F_ret_max == pytest.approx(1.0)
+    assert fit.model.tau_col == np.inf
+    assert fit.model.t_exp == pytest.approx(0.8, rel=1e-6)
