@@ -10,6 +10,7 @@ M_* = 300 Msun to 8 Myr (``--m-star``, ``--t-end``).
 """
 
 import argparse
+import dataclasses
 import json
 import shutil
 import sys
@@ -24,6 +25,12 @@ def main(argv=None):
     p.add_argument("--realizations", type=int, default=4)
     p.add_argument("--m-star", type=float, default=300.0)
     p.add_argument("--t-end", type=float, default=8.0)
+    p.add_argument(
+        "--synthetic",
+        type=float,
+        metavar="SECONDS",
+        help="instead of ph4 runs, the engine's synthetic task burning SECONDS of CPU",
+    )
     args = p.parse_args(argv)
     g = grid.grid_from_dict(
         {
@@ -46,7 +53,18 @@ def main(argv=None):
         shutil.rmtree(d, ignore_errors=True)
         client, close = engine.start_cluster(workers=workers)
         try:
-            rep = engine.run_grid(g, d, client=client, progress=False)
+            if args.synthetic is not None:
+                g = dataclasses.replace(g, config={"synthetic": {"seconds": args.synthetic}})
+                rep = engine.run_grid(
+                    g,
+                    d,
+                    client=client,
+                    progress=False,
+                    task_function=engine.synthetic_task,
+                    analyze=engine.synthetic_analyze,
+                )
+            else:
+                rep = engine.run_grid(g, d, client=client, progress=False)
         finally:
             close()
         if not rep.ok:
