@@ -141,3 +141,30 @@ def test_progress_bar_on_stderr(extracted, npz_dir, capsys):
     assert f"/{len(TIMES) - 1} " in err and "gas:" in err
     run_extraction(NpzSeries(npz_dir[0]), out, progress=False)
     assert capsys.readouterr().err == ""
+
+
+class _InterruptedSeries(NpzSeries):
+    """Raises KeyboardInterrupt at the ``stop_at``-th read (a user's Ctrl-C mid-run)."""
+
+    def __init__(self, directory, stop_at):
+        super().__init__(directory)
+        self.stop_at = stop_at
+
+    def __getitem__(self, i):
+        if self.reads + 1 >= self.stop_at:
+            raise KeyboardInterrupt
+        return super().__getitem__(i)
+
+
+def test_interrupted_run_resumes_to_identical_tables(extracted, npz_dir, tmp_path):
+    _series, out, _res = extracted
+    target = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        run_extraction(_InterruptedSeries(npz_dir[0], stop_at=10), target)
+    assert [p.name for p in target.iterdir()] == [".cache"]  # no tables, no temp dirs
+    assert len(list((target / ".cache").glob("stars-*"))) == 9
+    resumed = NpzSeries(npz_dir[0])
+    res = run_extraction(resumed, target)
+    assert res.reads == len(TIMES) - 9  # only the snapshots not finished before
+    for name in ("benchmark.ecsv", "gas_table.ecsv", "births.ecsv", "retention.ecsv"):
+        assert (target / name).read_bytes() == (out / name).read_bytes()
