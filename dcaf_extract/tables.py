@@ -183,7 +183,10 @@ def _write_table(path, columns, units, provenance, *, description=None):
     path = Path(path)
     tmp = _atomic_path(path)
     try:
-        table.write(tmp, format="ascii.ecsv", overwrite=True)
+        # AMUSE's import sets numpy's legacy="1.13" printing, under which astropy
+        # writes floats with 12 significant digits: write full precision always.
+        with np.printoptions(legacy=False):
+            table.write(tmp, format="ascii.ecsv", overwrite=True)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)

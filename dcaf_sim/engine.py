@@ -567,7 +567,9 @@ def write_tables(grid, tasks, report, outdir):
         fd, tmp = tempfile.mkstemp(dir=outdir, prefix=f".{name}.", suffix=".ecsv")
         os.close(fd)
         try:
-            table.write(tmp, format="ascii.ecsv", overwrite=True)
+            # full precision even after AMUSE's import set numpy's legacy printing
+            with np.printoptions(legacy=False):
+                table.write(tmp, format="ascii.ecsv", overwrite=True)
             os.replace(tmp, outdir / name)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

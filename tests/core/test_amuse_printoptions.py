@@ -1,0 +1,21 @@
+"""Tables keep full float precision in processes that imported AMUSE.
+
+amuse/__init__.py calls numpy.set_printoptions(legacy="1.13"), under which
+astropy's ECSV writer prints 12 significant digits.
+"""
+
+import numpy as np
+import pytest
+
+from dcaf_extract import tables
+
+
+def test_benchmark_table_round_trips_to_full_precision_after_amuse_import(tmp_path):
+    pytest.importorskip("amuse")
+    import amuse  # noqa: F401  (the import is the point)
+
+    values = {key: 0.5046345006881254 + i for i, key in enumerate(tables.BENCHMARK_UNITS)}
+    values["N_star"] = 12
+    with np.printoptions(legacy="1.13"):  # what AMUSE leaves behind, whatever ran first
+        tables.write_benchmark(tmp_path / "benchmark.ecsv", values, provenance={})
+    assert tables.read_benchmark(tmp_path) == pytest.approx(values, rel=0, abs=0)
