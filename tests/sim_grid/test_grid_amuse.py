@@ -97,3 +97,41 @@ def test_killed_real_grid_resumes(tmp_path):
     assert all(engine.is_complete(p) for p in paths)
     assert all(p.stat().st_mtime_ns == m for p, m in done.items()), "a finished run was redone"
     assert len(Table.read(out / "grid_results.ecsv")) == len(paths)
+
+
+@pytest.mark.slow
+def test_paper_demo_preset_reproduces_the_paper_trends(tmp_path):
+    """The reduced preset (1 realization each here) shows SPEC 3's qualitative trends."""
+    out = tmp_path / "demo"
+    r = subprocess.run(
+        _cli(
+            "--preset",
+            "paper-demo",
+            "--realizations",
+            "1",
+            "-o",
+            out,
+            "--workers",
+            "2",
+            "--no-progress",
+        ),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    t = Table.read(out / "grid_summary.ecsv")
+    assert len(t) == 8 and set(t["n_complete"]) == {1}
+    row = {(m["SFE"], m["F_ret_max"], round(m["t_exp"] / m["t_ff"], 6)): m for m in t}
+    for f_ret in (1.5, 4.0):
+        for x in (0.1, 1.0):
+            low, high = row[(0.15, f_ret, x)], row[(0.5, f_ret, x)]
+            # bound fraction rises with SFE; expansion is faster at low SFE
+            assert high["bound_fraction_mean"] > low["bound_fraction_mean"]
+            assert low["drdt_kms_mean"] > high["drdt_kms_mean"]
+        # at low SFE, slower expulsion keeps more bound
+        assert (
+            row[(0.15, f_ret, 1.0)]["bound_fraction_mean"]
+            > row[(0.15, f_ret, 0.1)]["bound_fraction_mean"]
+        )
+    assert np.all(t["energy_error_max_mean"] < 1e-2)
