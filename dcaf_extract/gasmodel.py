@@ -122,7 +122,8 @@ class TwoPhaseGasModel:
         dt = np.clip(t - self.t0, 0.0, None)
         tau = self.tau_col
         collapse = self.R_pl0 * np.sqrt(np.clip(1.0 - dt / tau, 0.0, None))
-        expand = self.R_pl_ge * np.exp((t - self.t_ge) / self.t_exp)
+        with np.errstate(over="ignore"):  # R_pl -> inf long after expulsion is fine
+            expand = self.R_pl_ge * np.exp((t - self.t_ge) / self.t_exp)
         return np.where(t <= self.t_ge, collapse, expand)
 
     def mass(self, t):

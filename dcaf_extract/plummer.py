@@ -1,8 +1,10 @@
 """The Plummer sphere: density, enclosed mass, potential, sampling.
 
 Pure ``numpy`` functions in D-CAF units (pc, Msun, km/s); ``G`` is
-:data:`dcaf_extract.constants.G_PC_KMS2_PER_MSUN`. Used by the gas fits, the
-synthetic writer and the N-body background alike.
+:data:`dcaf_extract.constants.G_PC_KMS2_PER_MSUN`. They stay finite, without
+overflow, for any scale radius up to inf (an expanding cloud's R_pl grows
+exponentially and passes 1e154 pc, where a Python float's square overflows).
+Used by the gas fits, the synthetic writer and the N-body background alike.
 """
 
 import numpy as np
@@ -29,14 +31,15 @@ HALF_MASS_OVER_SCALE = 1.0 / np.sqrt(2.0 ** (2.0 / 3.0) - 1.0)
 def density(r, mass, scale_radius):
     """Plummer density in Msun / pc^3 at radius ``r`` (pc)."""
     r = np.asarray(r, dtype=float)
-    a = scale_radius
-    return 3.0 * mass / (4.0 * np.pi * a**3) * (1.0 + (r / a) ** 2) ** -2.5
+    a = np.float64(scale_radius)
+    with np.errstate(over="ignore"):  # a dispersed cloud (a -> inf) has density 0
+        return 3.0 * mass / (4.0 * np.pi * a**3) / np.hypot(r / a, 1.0) ** 5
 
 
 def enclosed_fraction(r, scale_radius):
     """g(r; a) = r^3 / (r^2 + a^2)^(3/2): the mass fraction inside ``r``."""
     r = np.asarray(r, dtype=float)
-    return r**3 / (r**2 + scale_radius**2) ** 1.5
+    return (r / np.hypot(r, np.float64(scale_radius))) ** 3
 
 
 def enclosed_mass(r, mass, scale_radius):
@@ -47,14 +50,14 @@ def enclosed_mass(r, mass, scale_radius):
 def potential(r, mass, scale_radius, *, G=G_PC_KMS2_PER_MSUN):
     """Potential in (km/s)^2: -G M / sqrt(r^2 + a^2)."""
     r = np.asarray(r, dtype=float)
-    return -G * mass / np.sqrt(r**2 + scale_radius**2)
+    return -G * mass / np.hypot(r, np.float64(scale_radius))
 
 
 def gravity(positions, mass, scale_radius, *, G=G_PC_KMS2_PER_MSUN):
     """Acceleration in (km/s)^2 / pc at ``positions`` (..., 3) pc about the origin."""
     x = np.asarray(positions, dtype=float)
-    r2 = np.sum(x * x, axis=-1, keepdims=True)
-    return -G * mass * x / (r2 + scale_radius**2) ** 1.5
+    s = np.hypot(np.linalg.norm(x, axis=-1, keepdims=True), np.float64(scale_radius))
+    return -G * mass * x / s / s / s  # no overflow when the cloud has dispersed
 
 
 def lagrangian_radius(fraction, scale_radius):
@@ -68,7 +71,7 @@ def lagrangian_radius(fraction, scale_radius):
 def velocity_dispersion_1d(r, mass, scale_radius, *, G=G_PC_KMS2_PER_MSUN):
     """Isotropic 1-D dispersion (km/s) of a self-consistent Plummer sphere at ``r``."""
     r = np.asarray(r, dtype=float)
-    return np.sqrt(G * mass / (6.0 * np.sqrt(r**2 + scale_radius**2)))
+    return np.sqrt(G * mass / (6.0 * np.hypot(r, np.float64(scale_radius))))
 
 
 def sample_positions(n, scale_radius, rng, *, r_max_fraction=0.999):

@@ -144,8 +144,8 @@ class PlummerBackground:
         """Specific potential (km/s)^2 at positions ``pos`` (..., 3) pc at time ``t`` Myr."""
         pos = _positions(pos)
         t = _time(t)
-        r2 = np.sum(pos * pos, axis=-1)
-        return -G * float(self.mass(t)) / np.sqrt(r2 + float(self.scale_radius(t)) ** 2)
+        r = np.linalg.norm(pos, axis=-1)
+        return plummer.potential(r, float(self.mass(t)), float(self.scale_radius(t)), G=G)
 
     def acceleration(self, pos, t):
         """Acceleration (km/s)^2/pc, shape of ``pos`` (..., 3) pc, at time ``t`` Myr."""
@@ -179,8 +179,10 @@ class PlummerBackground:
         t = _time(t)
         m, a = float(self.mass(t)), float(self.scale_radius(t))
         mdot, adot = float(self.mass_rate(t)), float(self.radius_rate(t))
-        s = np.sqrt(np.sum(pos * pos, axis=-1) + a * a)
-        return -G * mdot / s + G * m * a * adot / s**3
+        if not np.isfinite(a):  # dispersed to infinity: no potential left to change
+            return np.zeros(pos.shape[:-1])
+        s = np.hypot(np.linalg.norm(pos, axis=-1), a)  # no overflow for a huge radius
+        return -G * mdot / s + G * m * (a / s) * (adot / s) / s
 
     def potential_change(self, pos, t1, t2):
         """Phi(x, t2) - Phi(x, t1) at fixed positions, (km/s)^2; exact across jumps.

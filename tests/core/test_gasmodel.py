@@ -49,3 +49,20 @@ def test_r_cal_is_the_onset_ten_percent_radius():
 def test_bad_parameters_are_named(field, value, message):
     with pytest.raises(ValueError, match=message):
         model(**{field: value})
+
+
+def test_long_after_expulsion_the_cloud_is_gone_without_overflow():
+    import warnings
+
+    from dcaf_sim.background import ParameterizedPlummer
+
+    bg = ParameterizedPlummer.from_parameters(
+        M0=20000, R_pl0=1.6, t_ge=0.5, F_ret_max=4.0, t_exp=0.05
+    )
+    pos = np.ones((2, 3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for t in (18.5, 25.0, 60.0):  # R_pl ~ 1e156 pc, 1e212 pc, inf
+            np.testing.assert_allclose(bg.acceleration(pos, t), 0.0, atol=1e-300)
+            np.testing.assert_allclose(bg.potential(pos, t), 0.0, atol=1e-150)
+            assert np.all(np.isfinite(bg.dphi_dt(pos, t)))

@@ -67,3 +67,17 @@ def test_jeans_dispersion_satisfies_the_virial_theorem():
         np.inf,
     )
     assert 2 * t_kin == pytest.approx(3 * np.pi * G * mass**2 / (32 * a), rel=1e-8)
+
+
+def test_functions_stay_finite_for_a_dispersed_cloud():
+    """An expanding cloud's R_pl passes 1e154 pc (t_exp = 0.05 Myr, 18 Myr later)."""
+    import warnings
+
+    x = np.array([[1.0, 2.0, 2.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no overflow warnings either
+        for a in (1e160, 1e300, np.inf):
+            assert plummer.potential(3.0, 1e4, a) == pytest.approx(0.0, abs=1e-150)
+            np.testing.assert_allclose(plummer.gravity(x, 1e4, a), 0.0, atol=1e-300)
+            assert plummer.enclosed_fraction(3.0, a) == pytest.approx(0.0, abs=1e-300)
+            assert plummer.density(3.0, 1e4, a) == pytest.approx(0.0, abs=1e-300)
