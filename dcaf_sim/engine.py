@@ -468,12 +468,25 @@ def _provenance(grid, report):
         "created_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "host": socket.gethostname(),
         "python": platform.python_version(),
+        "versions": _versions(),
         "command": " ".join(sys.argv),
         "n_tasks": report.n_tasks,
         "n_complete": len(report.results),
         "n_failed": len(report.failed),
         "failed": dict(report.failed),
     }
+
+
+def _versions():
+    from importlib import metadata
+
+    out = {}
+    for dist in ("numpy", "scipy", "dask", "distributed", "amuse-framework", "amuse-ph4"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
 
 
 def _scalar_items(measurements):

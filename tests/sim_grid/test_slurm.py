@@ -1,5 +1,6 @@
 """The engine through dask-jobqueue's SLURMCluster on a real one-node SLURM (FACTS.md)."""
 
+import subprocess
 import sys
 from pathlib import Path
 
@@ -20,7 +21,12 @@ def slurm():
     reason = unavailable_reason()
     if reason:
         pytest.skip(f"no one-node SLURM here: {reason}")
-    cluster = OneNodeSlurm().start()
+    cluster = OneNodeSlurm()
+    try:
+        cluster.start()
+    except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
+        cluster.stop()
+        pytest.skip(f"one-node SLURM did not start: {exc}")
     yield cluster
     cluster.stop()
 
