@@ -323,7 +323,8 @@ def fit_two_phase(
         raise ValueError("fit_two_phase takes snapshots at or after t0 only")
     i_peak = int(np.argmax(cal))
     t_ge = float(times[i_peak])
-    f_ret_max = float(max(cal[i_peak], 1.0))
+    # at t0 the retention is 1 by definition: a peak there means no contraction phase
+    f_ret_max = 1.0 if t_ge <= t0 else float(max(cal[i_peak], 1.0))
     after = times > t_ge
     if not np.any(after):
         raise ValueError(

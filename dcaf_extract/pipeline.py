@@ -66,9 +66,8 @@ from .shells import (
     PERCENTILES,
     equal_volume_edges,
     potential_offset,
+    radial_profile,
     shell_mass_density,
-    shell_rms_radius,
-    shell_statistics,
     shell_volumes,
 )
 
@@ -312,36 +311,40 @@ def analyse_gas_arrays(
         "gas_mass_region": np.float64(enclosed[-1]),
         "gas_mass_total": np.float64(mass.sum()),
     }
-    dens, shell_mass = shell_mass_density(r, mass, edges)
+    has_pot = "potential" in arrays
+    out["has_potential"] = np.bool_(has_pot)
+    values = {"density": arrays["density"]}
+    if has_pot:
+        values["potential"] = arrays["potential"]
+    r_pl = None
+    if r_pl0 is not None and enclosed_t0 is not None:
+        f_ret = out["enclosed"] / enclosed_t0
+        if np.any(f_ret > 0):
+            r_pl, s = fit_retention_snapshot(radii, f_ret, r_pl0, enclosed_t0=enclosed_t0)
+            out["R_pl"], out["S"] = np.float64(r_pl), np.float64(s)
+            # shell means of the Plummer potential per unit mass (same elements and
+            # weights), so the series step compares M0 S u + C with the measured potential
+            values["unit_potential"] = -G / np.sqrt(r * r + r_pl * r_pl)
+        else:  # no gas left in any shell: no Plummer to fit
+            out["R_pl"], out["S"] = np.float64(np.nan), np.float64(0.0)
+            out["unit_potential_mean"] = np.full(len(edges) - 1, np.nan)
+    prof = radial_profile(r, mass, edges, values, percentile_of=("density", "potential"))
+    shell_mass, dens = prof.shell_mass, prof.mean_density
     if h is not None:  # AMR: the shell masses from the same spread profile
         shell_mass = np.diff(enclosed_mass(r, mass, edges, cell_size=h))
         dens = shell_mass / shell_volumes(edges)
-    dstats = shell_statistics(r, arrays["density"], edges, weights=mass)
     out.update(
-        count=dstats.count,
+        count=prof.count,
         shell_mass=shell_mass,
         mean_density=dens,
-        density_percentiles=dstats.percentiles,
-        rms_radius=shell_rms_radius(r, mass, edges),
+        density_percentiles=prof.percentiles["density"],
+        rms_radius=prof.rms_radius,
     )
-    has_pot = "potential" in arrays
-    out["has_potential"] = np.bool_(has_pot)
     if has_pot:
-        pstats = shell_statistics(r, arrays["potential"], edges, weights=mass)
-        out["potential_mean"] = pstats.mean
-        out["potential_percentiles"] = pstats.percentiles
-    if r_pl0 is not None and enclosed_t0 is not None:
-        f_ret = out["enclosed"] / enclosed_t0
-        if not np.any(f_ret > 0):  # no gas left in any shell: no Plummer to fit
-            out["R_pl"], out["S"] = np.float64(np.nan), np.float64(0.0)
-            out["unit_potential_mean"] = np.full(len(edges) - 1, np.nan)
-            return out
-        r_pl, s = fit_retention_snapshot(radii, f_ret, r_pl0, enclosed_t0=enclosed_t0)
-        out["R_pl"], out["S"] = np.float64(r_pl), np.float64(s)
-        # shell means of the Plummer potential per unit mass (same elements and weights),
-        # so the series step can compare M0 S u + C with the measured potential exactly
-        unit = shell_statistics(r, -G / np.sqrt(r * r + r_pl * r_pl), edges, weights=mass)
-        out["unit_potential_mean"] = unit.mean
+        out["potential_mean"] = prof.means["potential"]
+        out["potential_percentiles"] = prof.percentiles["potential"]
+    if r_pl is not None:
+        out["unit_potential_mean"] = prof.means["unit_potential"]
     return out
 
 

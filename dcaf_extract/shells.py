@@ -25,6 +25,8 @@ __all__ = [
     "shell_statistics",
     "shell_rms_radius",
     "potential_offset",
+    "RadialProfile",
+    "radial_profile",
 ]
 
 #: Default number of equal-volume shells inside the analysis region.
@@ -203,3 +205,103 @@ def potential_offset(measured, model, *, weights=None):
     c = float(np.sum(w[ok] * d) / np.sum(w[ok]))
     rms = float(np.sqrt(np.sum(w[ok] * (d - c) ** 2) / np.sum(w[ok])))
     return c, rms
+
+
+@dataclass(frozen=True)
+class RadialProfile:
+    """Everything :func:`radial_profile` measures in each shell.
+
+    Attributes
+    ----------
+    count : (m,) int
+    shell_mass : (m,) float, Msun
+    mean_density : (m,) float, Msun / pc^3 (shell mass / shell volume)
+    rms_radius : (m,) float, pc (mass weighted; the shell midpoint when empty)
+    means : dict of name -> (m,) float
+        Mass-weighted shell means of each quantity (NaN where empty).
+    percentiles : dict of name -> (len(PERCENTILES), m) float
+        Element percentiles of each quantity given with ``percentile=True``.
+    """
+
+    count: np.ndarray
+    shell_mass: np.ndarray
+    mean_density: np.ndarray
+    rms_radius: np.ndarray
+    means: dict
+    percentiles: dict
+
+
+def radial_profile(r, mass, edges, values, *, percentile_of=None, percentiles=PERCENTILES):
+    """All shell statistics of one snapshot from a single sort by radius.
+
+    Shells are radial intervals, so once the elements are sorted by radius each
+    shell is a contiguous slice: masses, mass-weighted means and rms radii are
+    segment sums (``np.add.reduceat``), and the percentiles of a quantity need
+    only a sort inside each slice. Same results as :func:`shell_mass_density`,
+    :func:`shell_statistics` (with mass weights) and :func:`shell_rms_radius`
+    (to rounding), at a fraction of the cost for 10^6 elements.
+
+    Parameters
+    ----------
+    r, mass : (n,) float
+        Radii (pc) and masses (Msun).
+    edges : (m + 1,) float
+        Shell edges, pc.
+    values : dict of name -> (n,) float
+        Quantities to average over each shell (mass weighted).
+    percentile_of : iterable of str, optional
+        Names in ``values`` whose per-shell percentiles are wanted (default: all).
+    percentiles : sequence of float
+        Percentiles in %.
+    """
+    r = np.asarray(r, dtype=float)
+    mass = np.asarray(mass, dtype=float)
+    order = np.argsort(r, kind="stable")
+    rs = r[order]
+    ms = mass[order]
+    bounds = np.searchsorted(rs, np.asarray(edges, dtype=float), side="left")
+    if edges[0] <= 0:
+        bounds[0] = 0
+    count = np.diff(bounds)
+    starts = bounds[:-1]
+    nonempty = count > 0
+
+    def segment_sum(x):
+        out = np.zeros(len(count))
+        inside = x[: bounds[-1]]  # elements beyond the last edge are not in any shell
+        if np.any(nonempty):
+            sums = np.add.reduceat(inside, np.minimum(starts, len(inside) - 1))
+            out[nonempty] = sums[nonempty]
+        return out
+
+    shell_mass = segment_sum(ms)
+    mid = np.cbrt(0.5 * (edges[:-1] ** 3 + edges[1:] ** 3))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms = np.where(
+            nonempty & (shell_mass > 0), np.sqrt(segment_sum(ms * rs * rs) / shell_mass), mid
+        )
+    means = {}
+    pct = {}
+    want = set(values) if percentile_of is None else set(percentile_of)
+    q = np.asarray(percentiles, dtype=float) / 100.0
+    for name, v in values.items():
+        vs = np.asarray(v, dtype=float)[order]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            means[name] = np.where(nonempty, segment_sum(ms * vs) / shell_mass, np.nan)
+        if name in want:
+            p = np.full((len(q), len(count)), np.nan)
+            for k in np.nonzero(nonempty)[0]:
+                block = np.sort(vs[bounds[k] : bounds[k + 1]])
+                pos = q * (len(block) - 1)
+                lo = np.floor(pos).astype(np.int64)
+                hi = np.minimum(lo + 1, len(block) - 1)
+                p[:, k] = block[lo] + (block[hi] - block[lo]) * (pos - lo)
+            pct[name] = p
+    return RadialProfile(
+        count=count,
+        shell_mass=shell_mass,
+        mean_density=shell_mass / shell_volumes(edges),
+        rms_radius=rms,
+        means=means,
+        percentiles=pct,
+    )

@@ -8,6 +8,7 @@ from dcaf_extract.retention import radii_about
 from dcaf_extract.shells import (
     equal_volume_edges,
     potential_offset,
+    radial_profile,
     shell_mass_density,
     shell_rms_radius,
     shell_statistics,
@@ -96,3 +97,28 @@ def test_potential_recovered_up_to_constant(rng):
     r_eff = shell_rms_radius(r, mass, edges)
     c_eff, _ = potential_offset(stats.mean[1:], plummer.potential(r_eff[1:], m_tot, a))
     assert c_eff == pytest.approx(c0, abs=1e-3 * depth)
+
+
+def test_radial_profile_matches_separate_functions(rng):
+    n = 20_000
+    r = np.abs(rng.normal(0, 1.0, n))
+    m = rng.uniform(0.5, 2.0, n)
+    v = rng.lognormal(size=n)
+    w = rng.normal(size=n)
+    edges = equal_volume_edges(2.5, 9)
+    prof = radial_profile(r, m, edges, {"v": v, "w": w}, percentile_of=["v"])
+    dens, shell_mass = shell_mass_density(r, m, edges)
+    sv = shell_statistics(r, v, edges, weights=m)
+    sw = shell_statistics(r, w, edges, weights=m)
+    np.testing.assert_array_equal(prof.count, sv.count)
+    np.testing.assert_allclose(prof.shell_mass, shell_mass, rtol=1e-12)
+    np.testing.assert_allclose(prof.mean_density, dens, rtol=1e-12)
+    np.testing.assert_allclose(prof.rms_radius, shell_rms_radius(r, m, edges), rtol=1e-12)
+    np.testing.assert_allclose(prof.means["v"], sv.mean, rtol=1e-12)
+    np.testing.assert_allclose(prof.means["w"], sw.mean, rtol=1e-10)
+    np.testing.assert_array_equal(prof.percentiles["v"], sv.percentiles)
+    assert "w" not in prof.percentiles
+    # empty shells
+    empty = radial_profile(np.array([0.1]), np.ones(1), edges, {"v": np.ones(1)})
+    assert empty.count.tolist() == [1] + [0] * 8
+    assert np.isnan(empty.percentiles["v"][:, 1:]).all() and np.isnan(empty.means["v"][1:]).all()
