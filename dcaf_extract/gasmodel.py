@@ -44,7 +44,8 @@ def radius_at_peak(r_cal, f_cal, f_ret_max):
 def collapse_timescale(t_ge, t0, r_peak, r_pl0):
     """tau_col = (t_ge - t0) / (1 - (R_pl(t_ge) / R_pl0)^2), in Myr.
 
-    Infinite when the gas does not contract (R_pl(t_ge) = R_pl0).
+    Infinite when the gas does not contract (R_pl(t_ge) = R_pl0) or when there
+    is no collapse phase (t_ge = t0).
     """
     q = 1.0 - (r_peak / r_pl0) ** 2
     if -1e-12 < q < 0:  # F_ret,max = 1 (no contraction): r_peak = r_pl0 up to rounding
@@ -54,7 +55,8 @@ def collapse_timescale(t_ge, t0, r_peak, r_pl0):
             f"R_pl(t_ge) = {r_peak} pc exceeds R_pl0 = {r_pl0} pc: the model needs contraction "
             "(F_ret_max >= 1)"
         )
-    return np.inf if q == 0 else (t_ge - t0) / q
+    # no contraction, or no collapse phase at all (expulsion starts at onset)
+    return np.inf if q == 0 or t_ge == t0 else (t_ge - t0) / q
 
 
 @dataclass(frozen=True)
@@ -121,7 +123,9 @@ class TwoPhaseGasModel:
         t = np.asarray(t, dtype=float)
         dt = np.clip(t - self.t0, 0.0, None)
         tau = self.tau_col
-        collapse = self.R_pl0 * np.sqrt(np.clip(1.0 - dt / tau, 0.0, None))
+        with np.errstate(divide="ignore"):  # tau_col = 0 when t_ge = t0: no collapse phase
+            ratio = np.divide(dt, tau, out=np.zeros_like(dt), where=dt > 0)
+        collapse = self.R_pl0 * np.sqrt(np.clip(1.0 - ratio, 0.0, None))
         with np.errstate(over="ignore"):  # R_pl -> inf long after expulsion is fine
             expand = self.R_pl_ge * np.exp((t - self.t_ge) / self.t_exp)
         return np.where(t <= self.t_ge, collapse, expand)

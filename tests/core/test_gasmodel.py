@@ -66,3 +66,11 @@ def test_long_after_expulsion_the_cloud_is_gone_without_overflow():
             np.testing.assert_allclose(bg.acceleration(pos, t), 0.0, atol=1e-300)
             np.testing.assert_allclose(bg.potential(pos, t), 0.0, atol=1e-150)
             assert np.all(np.isfinite(bg.dphi_dt(pos, t)))
+
+
+def test_expulsion_at_onset_has_no_collapse_phase():
+    m = model(t_ge=0.0, F_ret_max=1.0)
+    assert m.tau_col == np.inf
+    assert model(t_ge=0.0, F_ret_max=1.0 + 4e-16).tau_col == np.inf
+    assert m.scale_radius(0.0) == pytest.approx(4.0)
+    assert m.scale_radius(1.5) == pytest.approx(4.0 * np.e)
