@@ -7,6 +7,8 @@ its subcommand runs, so ``--help`` stays fast.
 
 import argparse
 import importlib
+import logging
+import os
 import sys
 
 from . import __version__
@@ -38,10 +40,27 @@ def _load(module):
     return importlib.import_module(f"dcaf_extract.commands.{module}")
 
 
+def configure_logging():
+    """INFO messages of D-CAF on stderr; other libraries (AMUSE logs every
+    worker state change at INFO, distributed its cluster's life) only from WARNING up."""
+    # distributed sets its loggers' levels from dask's config when first imported
+    os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")
+    logging.getLogger("distributed").setLevel(logging.WARNING)
+    root = logging.getLogger()
+    if not root.handlers:
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("dcaf-extract: %(message)s"))
+        root.addHandler(handler)
+    root.setLevel(logging.WARNING)
+    for name in ("dcaf_extract", "dcaf_sim"):
+        logging.getLogger(name).setLevel(logging.INFO)
+
+
 def main(argv=None):
     """Entry point; returns the process exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    configure_logging()
     if args.command is None:
         parser.print_help()
         return 2

@@ -7,10 +7,12 @@ its subcommand runs, so ``--help`` stays fast.
 
 import argparse
 import importlib
+import logging
+import os
 import sys
 
 from . import __version__
-from .amuse_env import configure_amuse_environment
+from .amuse_env import configure_amuse_environment, silence_citation_banner
 
 __all__ = ["SUBCOMMANDS", "main"]
 
@@ -42,11 +44,28 @@ def _load(module):
     return importlib.import_module(f"dcaf_sim.commands.{module}")
 
 
+def configure_logging():
+    """INFO messages of D-CAF on stderr; other libraries (AMUSE logs every
+    worker state change at INFO, distributed its cluster's life) only from WARNING up."""
+    # distributed sets its loggers' levels from dask's config when first imported
+    os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")
+    logging.getLogger("distributed").setLevel(logging.WARNING)
+    root = logging.getLogger()
+    if not root.handlers:
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("dcaf-sim: %(message)s"))
+        root.addHandler(handler)
+    root.setLevel(logging.WARNING)
+    for name in ("dcaf_extract", "dcaf_sim"):
+        logging.getLogger(name).setLevel(logging.INFO)
+
+
 def main(argv=None):
     """Entry point; returns the process exit code."""
     configure_amuse_environment()
     parser = build_parser()
     args = parser.parse_args(argv)
+    configure_logging()
     if args.command is None:
         parser.print_help()
         return 2
@@ -58,6 +77,9 @@ def main(argv=None):
     except (ValueError, OSError) as exc:  # user-facing errors: one clear line
         print(f"dcaf-sim {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    finally:
+        if "amuse.support.literature" in sys.modules:  # `dcaf-sim cite` prints them
+            silence_citation_banner()
 
 
 if __name__ == "__main__":

@@ -865,7 +865,7 @@ def plot_expansion_rates(grid, *, benchmarks=None):
         axes[0, 1],
         [("SFE", colors, "color"), ("texp_tff", markers, "marker"), ("F_ret_max", styles, "ls")],
     )
-    if points:
+    if points and axes[0, 0].get_legend_handles_labels()[0]:  # stars actually drawn
         axes[0, 0].legend(fontsize="x-small", frameon=False)
     return fig
 

@@ -1,23 +1,21 @@
-"""``dcaf-sim demo``: the main job on built-in synthetic data, end to end.
-
-Until the whole pipeline is wired in (issue 7), the demo runs the smallest
-real piece of it: a virialised Plummer cluster integrated by ph4 through
-AMUSE, reporting its energy error and half-mass radius.
-"""
+"""``dcaf-sim demo``: the main job on built-in synthetic data, end to end (dcaf_sim.demo)."""
 
 import json
 import sys
-import time
 from pathlib import Path
-
-import numpy as np
 
 __all__ = ["add_parser", "main"]
 
 
 def add_parser(subparsers, name, help_text):
     """Register the subcommand."""
-    p = subparsers.add_parser(name, help=help_text, description=help_text)
+    p = subparsers.add_parser(
+        name,
+        help=help_text,
+        description="Write a synthetic STARFORGE series, extract it, run its tabulated and "
+        "parameterised benchmark realizations and the reduced grid, analyse them and draw "
+        "the paper's figures, all into one folder. Re-running resumes.",
+    )
     p.add_argument(
         "-o",
         "--output",
@@ -25,44 +23,43 @@ def add_parser(subparsers, name, help_text):
         default=Path("demo_output"),
         help="output folder (default: ./demo_output)",
     )
-    p.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    p.add_argument("--workers", type=int, default=2, help="Dask workers (default 2)")
+    p.add_argument("--seed", type=int, default=1, help="seed (default 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(handler=main)
     return p
 
 
 def main(args):
     """Run the demo and print what it wrote."""
-    from amuse.community.ph4 import Ph4
-    from amuse.ic.plummer import new_plummer_model
-    from amuse.units import nbody_system, units
+    from ..demo import DemoSettings, run_demo
 
-    from ..amuse_env import silence_citation_banner, worker_channel
-
-    n, mass_msun, r_vir_pc, t_end_myr = 200, 200.0, 1.0, 2.0
-    converter = nbody_system.nbody_to_si(mass_msun | units.MSun, r_vir_pc | units.parsec)
-    stars = new_plummer_model(n, convert_nbody=converter, random=np.random.default_rng(args.seed))
-    start = time.perf_counter()
-    code = Ph4(converter, channel_type=worker_channel())
-    try:
-        code.particles.add_particles(stars)
-        e0 = (code.kinetic_energy + code.potential_energy).value_in(units.J)
-        code.evolve_model(t_end_myr | units.Myr)
-        e1 = (code.kinetic_energy + code.potential_energy).value_in(units.J)
-        pos = code.particles.position.value_in(units.parsec)
-    finally:
-        code.stop()
-        silence_citation_banner()
-    r = np.sort(np.linalg.norm(pos - pos.mean(axis=0), axis=1))
-    result = {
-        "n_stars": n,
-        "t_end_myr": t_end_myr,
-        "relative_energy_error": abs((e1 - e0) / e0),
-        "half_mass_radius_pc": float(r[n // 2]),
-        "expected_half_mass_radius_pc": 0.769 * r_vir_pc,  # 1.305 a, a = 3 pi / 16 r_vir
-        "wall_seconds": round(time.perf_counter() - start, 2),
-    }
-    args.output.mkdir(parents=True, exist_ok=True)
-    out = args.output / "smoke.json"
-    out.write_text(json.dumps(result, indent=2) + "\n")
-    sys.stdout.write(json.dumps(result, indent=2) + f"\nwrote {out}\n")
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    summary = run_demo(
+        args.output,
+        DemoSettings(workers=args.workers, seed=args.seed),
+        progress=not args.no_progress,
+    )
+    out = sys.stdout
+    out.write("\nD-CAF demo finished. Recovered benchmark parameters (truth -> extracted):\n")
+    truth, got = summary["truth"], summary["extracted"]
+    for key in ("F_ret_max", "t_ge", "t_exp", "R_pl0", "M0", "eta_r", "eta_sigma", "kappa_sigma"):
+        if key in got:
+            t = truth.get(key)
+            t_text = f"{t:.4g}" if isinstance(t, int | float) else "?"
+            out.write(f"  {key:12s} {t_text:>10s} -> {got[key]:.4g}\n")
+    for gas, values in summary["benchmark_analysis"].items():
+        out.write(
+            f"  benchmark run ({gas}): dR_h/dt = {values.get('drdt_kms', float('nan')):.3g} km/s,"
+            f" bound fraction = {values.get('bound_fraction', float('nan')):.3g}\n"
+        )
+    out.write("\nWrote:\n")
+    for step, files in summary["files"].items():
+        if isinstance(files, dict):
+            files = list(files.values())
+        elif isinstance(files, str):
+            files = [files]
+        out.write(f"  {step}:\n" + "".join(f"    {f}\n" for f in files))
+    out.write("Seconds per step: " + json.dumps(summary["seconds"]) + "\n")
     return 0
