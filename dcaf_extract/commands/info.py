@@ -26,6 +26,12 @@ def add_parser(subparsers, name, help_text):
     )
     p.add_argument("--index-dir", default=None, help="where yt caches its particle indices")
     p.add_argument(
+        "--field-map",
+        default=None,
+        metavar="FIELDS.toml",
+        help="with --code yt: which yt fields are the gas and the stars (FieldMap keys)",
+    )
+    p.add_argument(
         "--engine",
         choices=("yt", "h5py"),
         default="yt",
@@ -122,11 +128,14 @@ def _text(s):
 
 def main(args):
     """Run the subcommand."""
+    from ..formats.generic import load_field_map
     from ..series import SnapshotSeries
 
+    field_map = load_field_map(args.field_map) if args.field_map else None
     series = SnapshotSeries.open(
         args.directory,
         code=args.code,
+        field_map=field_map,
         star_source=args.star_source,
         index_dir=args.index_dir,
         engine=args.engine,

@@ -31,6 +31,7 @@ from .starforge import quiet_yt
 __all__ = [
     "CODE",
     "FieldMap",
+    "load_field_map",
     "find_snapshots",
     "is_snapshot",
     "load",
@@ -44,6 +45,33 @@ log = logging.getLogger(__name__)
 CODE = "yt"
 
 _SKIP_SUFFIXES = (".ewah", ".kdtree", ".tmp", ".json", ".txt", ".log", ".ecsv")
+
+
+def load_field_map(path):
+    """Read a :class:`FieldMap` from a TOML file (keys: the FieldMap attributes).
+
+    Example file for an AREPO run::
+
+        gas_mass = ["PartType0", "Masses"]
+        gas_position = ["PartType0", "Coordinates"]
+        gas_density = ["PartType0", "Density"]
+        star_type = "PartType4"
+        star_id = "ParticleIDs"
+        star_position = "Coordinates"
+        star_velocity = "Velocities"
+        star_mass = "Masses"
+    """
+    import tomllib
+
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            d = tomllib.load(fh)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"field map {path}: no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"field map {path}: not valid TOML: {exc}") from None
+    return FieldMap.from_dict(d, source=f"field map {path}")
 
 
 def _field(value):
@@ -137,8 +165,15 @@ class FieldMap:
             set_(self, name, v)
 
     @classmethod
-    def from_dict(cls, d):
-        """Build from a plain dict (e.g. parsed TOML/JSON); lists become tuples."""
+    def from_dict(cls, d, *, source="field map"):
+        """Build from a plain dict (e.g. parsed TOML/JSON); lists become tuples.
+
+        Raises ValueError naming ``source`` and any key that is not a field.
+        """
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"{source}: unknown key(s) {unknown}; known: {sorted(known)}")
         return cls(**d)
 
     def to_dict(self):

@@ -107,3 +107,38 @@ def test_field_map_validation():
     fm = FieldMap.from_dict({"gas_mass": ["PartType0", "Masses"], "star_type": "PartType4"})
     assert fm.gas_mass == ("PartType0", "Masses")
     assert FieldMap.from_dict(fm.to_dict()) == fm
+
+
+def test_info_reads_a_field_map_file(tmp_path, single, capsys):
+    """`dcaf-extract info --code yt --field-map FIELDS.toml` matches the STARFORGE reader."""
+    import json
+
+    from dcaf_extract import cli
+
+    for p in single.paths[:3]:
+        shutil.copy(p, tmp_path / p.name)
+    units = starforge.GizmoUnits.from_header(starforge.read_header(single.paths[0]))
+    base = "\n".join(f"{k} = {v!r}" for k, v in units.unit_base.items())
+    fields = tmp_path.parent / f"{tmp_path.name}_fields.toml"
+    fields.write_text(
+        'gas_mass = ["PartType0", "Masses"]\n'
+        'gas_position = ["PartType0", "Coordinates"]\n'
+        'gas_density = ["PartType0", "Density"]\n'
+        'star_type = "PartType5"\nstar_id = "ParticleIDs"\nstar_position = "Coordinates"\n'
+        'star_velocity = "Velocities"\nstar_mass = "BH_Mass"\n'
+        f"[load_kwargs.unit_base]\n{base}\n"
+    )
+    assert (
+        cli.main(["info", str(tmp_path), "--code", "yt", "--field-map", str(fields), "--json"])
+        == 0
+    )
+    got = json.loads(capsys.readouterr().out)
+    assert got["code"] == "yt" and got["n_snapshots"] == 3
+    assert got["n_stars"] == [read_cached(p).stars.n for p in single.paths[:3]]
+    np.testing.assert_allclose(
+        got["gas_mass_msun"], [read_cached(p).gas.mass.sum() for p in single.paths[:3]], rtol=1e-6
+    )
+
+    fields.write_text('gas_mass = ["PartType0", "Masses"]\nstar_typo = "PartType5"\n')
+    assert cli.main(["info", str(tmp_path), "--code", "yt", "--field-map", str(fields)]) == 1
+    assert "unknown key(s) ['star_typo']" in capsys.readouterr().err
