@@ -100,6 +100,20 @@ def add_parser(subparsers, name, help_text):
         default=1,
         help="Dask worker processes over snapshots (default 1: serial)",
     )
+    p.add_argument(
+        "--field-map",
+        default=None,
+        metavar="FIELDS.toml",
+        help="with --code yt: which yt fields are the gas and the stars (FieldMap keys)",
+    )
+    p.add_argument("--index-dir", default=None, help="where yt caches its particle indices")
+    p.add_argument(
+        "--engine",
+        choices=("yt", "h5py"),
+        default="yt",
+        help="read fields through yt (default) or straight from the HDF5 files (same "
+        "arrays; several times faster on large snapshots)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=main)
     return p
@@ -107,6 +121,7 @@ def add_parser(subparsers, name, help_text):
 
 def main(args):
     """Run the subcommand."""
+    from ..formats.generic import load_field_map
     from ..pipeline import ExtractOptions, run_extraction
     from ..series import SnapshotSeries
 
@@ -119,8 +134,15 @@ def main(args):
         center=None if args.center is None else tuple(args.center),
         dispersion_method=args.dispersion_method,
     )
+    field_map = load_field_map(args.field_map) if args.field_map else None
     series = SnapshotSeries.open(
-        args.directory, code=args.code, center=options.center, star_source=args.star_source
+        args.directory,
+        code=args.code,
+        center=options.center,
+        star_source=args.star_source,
+        field_map=field_map,
+        index_dir=args.index_dir,
+        engine=args.engine,
     )
     progress = not args.quiet and sys.stderr.isatty()
     result = run_extraction(
