@@ -24,7 +24,7 @@ if ! command -v mpicc >/dev/null 2>&1 || ! command -v mpiexec >/dev/null 2>&1; t
         say "installing ${debs[*]} (Debian packages)"
         export DEBIAN_FRONTEND=noninteractive
         apt-get update -qq
-        apt-get install -y -qq --no-install-recommends "${debs[@]}" >/dev/null
+        apt-get install -y -qq "${debs[@]}" >/dev/null
     else
         say "OpenMPI is missing. Install it first, then run this again:"
         say "    sudo apt-get update && sudo apt-get install -y ${debs[*]}"
