@@ -5,38 +5,15 @@ import sys
 
 import numpy as np
 
+from .series_args import add_series_arguments, open_series
+
 __all__ = ["add_parser", "main", "summarise"]
 
 
 def add_parser(subparsers, name, help_text):
     """Register the subcommand."""
     p = subparsers.add_parser(name, help=help_text, description=help_text)
-    p.add_argument("directory", help="directory holding the snapshots of one run")
-    p.add_argument(
-        "--code",
-        choices=("starforge", "torch", "yt"),
-        default=None,
-        help="snapshot format (default: detect STARFORGE or TORCH)",
-    )
-    p.add_argument(
-        "--star-source",
-        choices=("particles", "amuse"),
-        default="particles",
-        help="TORCH: stars from the particle files or the stars*.amuse files",
-    )
-    p.add_argument("--index-dir", default=None, help="where yt caches its particle indices")
-    p.add_argument(
-        "--field-map",
-        default=None,
-        metavar="FIELDS.toml",
-        help="with --code yt: which yt fields are the gas and the stars (FieldMap keys)",
-    )
-    p.add_argument(
-        "--engine",
-        choices=("yt", "h5py"),
-        default="yt",
-        help="read fields through yt (default) or straight from the HDF5 files",
-    )
+    add_series_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=main)
     return p
@@ -128,18 +105,7 @@ def _text(s):
 
 def main(args):
     """Run the subcommand."""
-    from ..formats.generic import load_field_map
-    from ..series import SnapshotSeries
-
-    field_map = load_field_map(args.field_map) if args.field_map else None
-    series = SnapshotSeries.open(
-        args.directory,
-        code=args.code,
-        field_map=field_map,
-        star_source=args.star_source,
-        index_dir=args.index_dir,
-        engine=args.engine,
-    )
+    series = open_series(args)
     summary = summarise(series, progress=not args.json and sys.stderr.isatty())
     if args.json:
         print(json.dumps(summary))

@@ -8,6 +8,8 @@ interrupted run resumes where it stopped and gives identical tables.
 import logging
 import sys
 
+from .series_args import add_series_arguments, open_series
+
 __all__ = ["add_parser", "main"]
 
 log = logging.getLogger(__name__)
@@ -32,14 +34,8 @@ def add_parser(subparsers, name, help_text):
     from ..shells import DEFAULT_N_SHELLS
 
     p = subparsers.add_parser(name, help=help_text, description=__doc__.split("\n\n")[1])
-    p.add_argument("directory", help="directory of snapshots of one run")
+    add_series_arguments(p)
     p.add_argument("-o", "--output", required=True, help="output directory (created)")
-    p.add_argument(
-        "--code",
-        choices=("starforge", "torch", "yt"),
-        default=None,
-        help="snapshot format (default: detect STARFORGE or TORCH)",
-    )
     p.add_argument(
         "--center",
         nargs=3,
@@ -89,30 +85,10 @@ def add_parser(subparsers, name, help_text):
         help="birth dispersion-profile estimator",
     )
     p.add_argument(
-        "--star-source",
-        choices=("particles", "amuse"),
-        default="particles",
-        help="TORCH: stars from the FLASH particle files or the stars*.amuse files",
-    )
-    p.add_argument(
         "--workers",
         type=_positive(int),
         default=1,
         help="Dask worker processes over snapshots (default 1: serial)",
-    )
-    p.add_argument(
-        "--field-map",
-        default=None,
-        metavar="FIELDS.toml",
-        help="with --code yt: which yt fields are the gas and the stars (FieldMap keys)",
-    )
-    p.add_argument("--index-dir", default=None, help="where yt caches its particle indices")
-    p.add_argument(
-        "--engine",
-        choices=("yt", "h5py"),
-        default="yt",
-        help="read fields through yt (default) or straight from the HDF5 files (same "
-        "arrays; several times faster on large snapshots)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=main)
@@ -121,9 +97,7 @@ def add_parser(subparsers, name, help_text):
 
 def main(args):
     """Run the subcommand."""
-    from ..formats.generic import load_field_map
     from ..pipeline import ExtractOptions, run_extraction
-    from ..series import SnapshotSeries
 
     options = ExtractOptions(
         n_shells=args.n_shells,
@@ -134,16 +108,7 @@ def main(args):
         center=None if args.center is None else tuple(args.center),
         dispersion_method=args.dispersion_method,
     )
-    field_map = load_field_map(args.field_map) if args.field_map else None
-    series = SnapshotSeries.open(
-        args.directory,
-        code=args.code,
-        center=options.center,
-        star_source=args.star_source,
-        field_map=field_map,
-        index_dir=args.index_dir,
-        engine=args.engine,
-    )
+    series = open_series(args, center=options.center)
     progress = not args.quiet and sys.stderr.isatty()
     result = run_extraction(
         series,

@@ -1,0 +1,51 @@
+"""Command-line options that say which snapshot series to read (shared by subcommands)."""
+
+__all__ = ["add_series_arguments", "open_series"]
+
+
+def add_series_arguments(parser):
+    """Add DIRECTORY and the reader options (--code, --star-source, --field-map,
+    --index-dir, --engine) to ``parser``."""
+    parser.add_argument("directory", help="directory holding the snapshots of one run")
+    parser.add_argument(
+        "--code",
+        choices=("starforge", "torch", "yt"),
+        default=None,
+        help="snapshot format (default: detect STARFORGE or TORCH)",
+    )
+    parser.add_argument(
+        "--star-source",
+        choices=("particles", "amuse"),
+        default="particles",
+        help="TORCH: stars from the FLASH particle files or the stars*.amuse files",
+    )
+    parser.add_argument(
+        "--field-map",
+        default=None,
+        metavar="FIELDS.toml",
+        help="with --code yt: which yt fields are the gas and the stars (FieldMap keys)",
+    )
+    parser.add_argument("--index-dir", default=None, help="where yt caches its particle indices")
+    parser.add_argument(
+        "--engine",
+        choices=("yt", "h5py"),
+        default="yt",
+        help="read fields through yt (default) or straight from the HDF5 files (same "
+        "arrays; several times faster on large snapshots)",
+    )
+
+
+def open_series(args, *, center=None):
+    """The :class:`~dcaf_extract.series.SnapshotSeries` the parsed options name."""
+    from ..formats.generic import load_field_map
+    from ..series import SnapshotSeries
+
+    return SnapshotSeries.open(
+        args.directory,
+        code=args.code,
+        center=center,
+        star_source=args.star_source,
+        field_map=load_field_map(args.field_map) if args.field_map else None,
+        index_dir=args.index_dir,
+        engine=args.engine,
+    )
