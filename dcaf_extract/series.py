@@ -7,6 +7,7 @@ holding a star. ``series[i]`` reads snapshot i only when asked; iteration holds 
 snapshot in memory at a time.
 """
 
+import dataclasses
 import inspect
 import logging
 from pathlib import Path
@@ -14,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import formats
-from .snapshot import SnapshotError
+from .snapshot import GasData, SnapshotError
 
 __all__ = ["SnapshotSeries", "STAR_SOURCES"]
 
@@ -24,6 +25,10 @@ STAR_SOURCES = ("particles", "amuse")
 
 #: Two snapshot times closer than this (Myr, relative to max(1, |t|)) count as equal.
 SAME_TIME_TOL = 1e-9
+
+
+def _empty_gas():
+    return GasData(position=np.zeros((0, 3)), mass=np.zeros(0), density=np.zeros(0))
 
 
 def _call(fn, *args, **options):
@@ -143,6 +148,31 @@ class SnapshotSeries:
             raise IndexError(f"snapshot index {i} out of range for {n} snapshots")
         i %= n
         snap = _call(self.module.read_snapshot, self.paths[i], center=self.center, **self.options)
+        self._n_stars[i] = snap.stars.n
+        return snap
+
+    def read_stars(self, i):
+        """Read only the stars, time and centre of snapshot ``i`` (the gas is left empty).
+
+        Uses the format's ``read_stars(path, *, center=None, **options)`` (header and star
+        records only; the same stars, time and centre as ``series[i]``); a format without
+        one reads the whole snapshot and drops the gas.
+
+        Returns
+        -------
+        Snapshot
+            ``gas`` has zero elements; ``stars``, ``time``, ``center`` as ``series[i]``.
+        """
+        n = len(self.paths)
+        if not -n <= i < n:
+            raise IndexError(f"snapshot index {i} out of range for {n} snapshots")
+        i %= n
+        reader = getattr(self.module, "read_stars", None)
+        if reader is None:
+            snap = self[i]
+            snap = dataclasses.replace(snap, gas=_empty_gas())
+        else:
+            snap = _call(reader, self.paths[i], center=self.center, **self.options)
         self._n_stars[i] = snap.stars.n
         return snap
 

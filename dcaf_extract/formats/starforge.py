@@ -50,6 +50,7 @@ __all__ = [
     "read_header",
     "read_n_stars",
     "read_snapshot",
+    "read_stars",
     "read_summary",
     "read_time_myr",
     "scan",
@@ -569,15 +570,176 @@ def load_yt(path, *, index_dir=None):
     return ds, units
 
 
-def _to(arr, code_unit, target):
-    """yt array -> float64 numpy in ``target``; dimensionless fields are in ``code_unit``."""
+def _to_inplace(arr, code_unit, target):
+    """yt array -> its float64 numpy data in ``target``, converted in place (no copy).
+
+    Dimensionless fields are in ``code_unit``. The factor is the one ``to_value`` uses, so
+    the values are bit for bit those of ``arr.to_value(target)``. yt's own buffer is
+    overwritten: call once per field, on data nothing else reads afterwards.
+    """
+    data = arr.ndview
+    if data.dtype != np.float64:
+        data = data.astype(np.float64)
     if arr.units.is_dimensionless:
-        return np.asarray(arr.d, dtype=np.float64) * code_unit
-    return np.asarray(arr.to_value(target), dtype=np.float64)
+        factor = code_unit
+    else:
+        from unyt import Unit
+
+        factor, offset = arr.units.get_conversion_factor(
+            Unit(target, registry=arr.units.registry), data.dtype
+        )
+        if offset:
+            raise SnapshotError(f"{target}: offset units are not supported")
+    data *= factor
+    return data
 
 
 #: How :func:`read_snapshot` reads the particle fields.
 ENGINES = ("yt", "h5py")
+
+
+def _read_column(files, group, name, *, dtype=np.float64, scale=None):
+    """One field of every file, read straight into one preallocated array.
+
+    HDF5 converts the stored type (float32 in most snapshots) into ``dtype`` while it
+    reads, through its small conversion buffer; the code unit ``scale`` is applied in
+    place. Peak memory is the output array itself.
+    """
+    shapes = []
+    for f_path in files:
+        with _open(f_path) as f:
+            shapes.append(f[group][name].shape if group in f and name in f[group] else None)
+    tail = next((s[1:] for s in shapes if s is not None), ())
+    n = sum(s[0] for s in shapes if s is not None)
+    out = np.empty((n, *tail), dtype=dtype)
+    offset = 0
+    for f_path, shape in zip(files, shapes, strict=True):
+        if shape is None or shape[0] == 0:
+            continue
+        with _open(f_path) as f:
+            f[group][name].read_direct(out, dest_sel=np.s_[offset : offset + shape[0]])
+        offset += shape[0]
+    if scale is not None:
+        out *= scale
+    return out
+
+
+def _read_stars_h5py(path, files, layout, units):
+    """The stars (PartType5) of every file, D-CAF units (h5py; the same for both engines)."""
+    if not layout["n_star"]:
+        return StarData.empty()
+    lu, mu, vu, tu = units.length_pc, units.mass_msun, units.velocity_kms, units.time_myr
+    g = "PartType5"
+    ids = _read_column(files, g, "ParticleIDs", dtype=np.int64)
+    t_field = layout["star_time_field"]
+    stars = StarData(
+        id=ids,
+        position=_read_column(files, g, "Coordinates", scale=lu),
+        velocity=_read_column(files, g, "Velocities", scale=vu),
+        mass=_read_column(files, g, layout["star_mass_field"], scale=mu),
+        formation_time=_read_column(files, g, t_field, scale=tu)
+        if t_field
+        else np.full(len(ids), np.nan),
+    )
+    _check_finite(path, "PartType5/Coordinates", stars.position)
+    return stars
+
+
+def _box_pc(header, units):
+    return float(np.ravel(header.get("BoxSize", 0.0))[0]) * units.length_pc
+
+
+def _gas_extent_center(files, length_pc, *, block=1 << 20):
+    """The middle of the gas's extent (pc), from the coordinates read in blocks.
+
+    Bit for bit the middle of the converted positions' extent (rounding is monotone, so
+    the extremes of ``x * length_pc`` are those of ``x`` times ``length_pc``).
+    """
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for f_path in files:
+        with _open(f_path) as f:
+            if "PartType0" not in f:
+                continue
+            d = f["PartType0/Coordinates"]
+            for i in range(0, d.shape[0], block):
+                x = d[i : i + block]
+                lo = np.minimum(lo, x.min(axis=0))
+                hi = np.maximum(hi, x.max(axis=0))
+    return 0.5 * (lo.astype(np.float64) * length_pc + hi.astype(np.float64) * length_pc)
+
+
+def _default_center(files, header, units, gas_position=None):
+    """BoxSize / 2 on each axis, or (no BoxSize) the middle of the gas's extent, pc."""
+    box = _box_pc(header, units)
+    if box > 0:
+        return np.full(3, 0.5 * box)
+    if gas_position is not None:
+        return 0.5 * (gas_position.min(axis=0) + gas_position.max(axis=0))
+    return _gas_extent_center(files, units.length_pc)
+
+
+def _meta(files, units, engine, header, layout, box):
+    header = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in header.items()}
+    return {
+        "files": [str(p) for p in files],
+        "units": units.to_dict(),
+        "engine": engine,
+        "gizmo_version": header.get("GIZMO_version"),
+        "box_size_pc": box,
+        "star_mass_field": layout["star_mass_field"],
+        "star_time_field": layout["star_time_field"],
+        "header": header,
+    }
+
+
+def _empty_gas():
+    return GasData(position=np.zeros((0, 3)), mass=np.zeros(0), density=np.zeros(0))
+
+
+def read_stars(path, *, center=None, engine="yt", **_options):
+    """Read only the stars, time and centre of a snapshot (h5py: PartType5 + Header).
+
+    The stars, time and centre are those :func:`read_snapshot` returns (both engines
+    read the stars this way); the gas is empty (zero-length arrays). For the pipeline's
+    stars-only pass, which would otherwise read every gas field.
+
+    Parameters
+    ----------
+    path : path-like
+        A snapshot file, or a multi-file snapshot directory.
+    center : (3,) float, optional
+        Analysis centre, pc; default the domain centre (BoxSize / 2; without a BoxSize
+        the middle of the gas's extent, from the coordinates read in blocks).
+    engine : {"yt", "h5py"}
+        Accepted for symmetry with :func:`read_snapshot`; recorded in ``meta``.
+
+    Raises
+    ------
+    SnapshotError
+        As :func:`read_snapshot` for the Header and the PartType5 group.
+    """
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    path = Path(path)
+    files = snapshot_files(path)
+    layout = _validate_layout(files)
+    header = read_header(files[0])
+    units = GizmoUnits.from_header(header, path=files[0])
+    stars = _read_stars_h5py(path, files, layout, units)
+    if center is None:
+        center = _default_center(files, header, units)
+    meta = _meta(files, units, engine, header, layout, _box_pc(header, units))
+    meta["stars_only"] = True
+    return Snapshot(
+        path=path,
+        code=CODE,
+        time=read_time_myr(path),
+        gas=_empty_gas(),
+        stars=stars,
+        center=np.asarray(center, dtype=float).reshape(3),
+        meta=meta,
+    )
 
 
 def read_snapshot(path, *, center=None, index_dir=None, engine="yt"):
@@ -588,13 +750,17 @@ def read_snapshot(path, *, center=None, index_dir=None, engine="yt"):
     path : path-like
         A snapshot file, or a multi-file snapshot directory (``snapdir_NNN``).
     center : (3,) float, optional
-        Analysis centre, pc; default the domain centre (BoxSize / 2 on each axis).
+        Analysis centre, pc; default the domain centre (BoxSize / 2 on each axis; without
+        a BoxSize, yt's domain centre, or for h5py the middle of the gas's extent).
     index_dir : path-like, optional
         Where yt's particle index is cached (see :func:`index_filename`).
     engine : {"yt", "h5py"}
-        Read the fields through yt's gizmo frontend (default), or straight from the
-        files with h5py (the same arrays in the same order, without yt's particle index:
-        about 2.5x faster for a cached index, 3-5x for a cold one, at 10^7 particles).
+        Read the gas fields through yt's gizmo frontend (default), or straight from the
+        files with h5py (the same arrays in the same order, without yt's particle index,
+        read into preallocated float64 arrays and converted in place: several times
+        faster and at ~1x the memory of the arrays returned). The stars (PartType5) are
+        read with h5py by both engines (a few thousand rows), exactly as
+        :func:`read_stars` reads them.
 
     Returns
     -------
@@ -614,94 +780,54 @@ def read_snapshot(path, *, center=None, index_dir=None, engine="yt"):
     files = snapshot_files(path)
     layout = _validate_layout(files)
     time_myr = read_time_myr(path)
-
-    gas_fields = ["Coordinates", "Velocities", "Masses", "Density"]
+    header = read_header(files[0])
+    units = GizmoUnits.from_header(header, path=files[0])
+    lu, mu, vu = units.length_pc, units.mass_msun, units.velocity_kms
+    # (field, code unit, D-CAF unit)
+    gas_fields = {
+        "position": ("Coordinates", lu, "pc"),
+        "velocity": ("Velocities", vu, "km/s"),
+        "mass": ("Masses", mu, "Msun"),
+        "density": ("Density", units.density_msun_pc3, "Msun/pc**3"),
+    }
     if layout["has_smoothing_length"]:
-        gas_fields.append("SmoothingLength")
+        gas_fields["smoothing_length"] = ("SmoothingLength", lu, "pc")
     if layout["has_potential"]:
-        gas_fields.append("Potential")
-    star_fields = []
-    if layout["n_star"]:
-        star_fields = ["ParticleIDs", "Coordinates", "Velocities", layout["star_mass_field"]]
-        if layout["star_time_field"]:
-            star_fields.append(layout["star_time_field"])
-    fields = [("PartType0", f) for f in gas_fields] + [("PartType5", f) for f in star_fields]
+        gas_fields["potential"] = ("Potential", vu**2, "km**2/s**2")
+    yt_center = None
     if engine == "yt":
-        ds, units = load_yt(path, index_dir=index_dir)
+        ds, _ = load_yt(path, index_dir=index_dir)
+        fields = [("PartType0", name) for name, _, _ in gas_fields.values()]
         raw = _read_fields_yt(ds, fields, path, files)
-        header = dict(ds.parameters)
-        if center is None:
-            center = 0.5 * (ds.domain_left_edge + ds.domain_right_edge).to_value("pc")
+        gas_arrays = {}
+        for key, (name, code_unit, target) in gas_fields.items():
+            gas_arrays[key] = _to_inplace(raw.pop(("PartType0", name)), code_unit, target)
+        yt_center = 0.5 * (ds.domain_left_edge + ds.domain_right_edge).to_value("pc")
+        del raw, ds
     else:
-        header = read_header(files[0])
-        units = GizmoUnits.from_header(header, path=files[0])
-        raw = _read_fields_h5py(files, fields)
-
-    lu, mu, vu, tu = units.length_pc, units.mass_msun, units.velocity_kms, units.time_myr
-
-    def conv(ptype, name, code_unit, target):
-        arr = raw[ptype, name]
-        if engine == "yt":
-            return _to(arr, code_unit, target)
-        return np.asarray(arr, dtype=np.float64) * code_unit
-
-    def g(name, code_unit, target):
-        return conv("PartType0", name, code_unit, target)
-
-    gas = GasData(
-        position=g("Coordinates", lu, "pc"),
-        velocity=g("Velocities", vu, "km/s"),
-        mass=g("Masses", mu, "Msun"),
-        density=g("Density", units.density_msun_pc3, "Msun/pc**3"),
-        smoothing_length=g("SmoothingLength", lu, "pc")
-        if layout["has_smoothing_length"]
-        else None,
-        potential=g("Potential", vu**2, "km**2/s**2") if layout["has_potential"] else None,
-    )
+        gas_arrays = {
+            key: _read_column(files, "PartType0", name, scale=code_unit)
+            for key, (name, code_unit, _) in gas_fields.items()
+        }
+    gas = GasData(**gas_arrays)
+    del gas_arrays
     if gas.n != layout["n_gas"]:
         _diagnose(files)
     _check_finite(path, "PartType0/Coordinates", gas.position)
     _check_finite(path, "PartType0/Masses", gas.mass)
-    if layout["n_star"]:
-
-        def st(name, code_unit, target):
-            return conv("PartType5", name, code_unit, target)
-
-        ids = np.asarray(raw["PartType5", "ParticleIDs"]).astype(np.int64)
-        t_field = layout["star_time_field"]
-        stars = StarData(
-            id=ids,
-            position=st("Coordinates", lu, "pc"),
-            velocity=st("Velocities", vu, "km/s"),
-            mass=st(layout["star_mass_field"], mu, "Msun"),
-            formation_time=st(t_field, tu, "Myr") if t_field else np.full(len(ids), np.nan),
-        )
-        _check_finite(path, "PartType5/Coordinates", stars.position)
-    else:
-        stars = StarData.empty()
+    stars = _read_stars_h5py(path, files, layout, units)
     if gas.n != layout["n_gas"] or stars.n != layout["n_star"]:
         _diagnose(files)
         raise SnapshotError(
             f"{path}: read {gas.n} gas and {stars.n} star particles, the Header says "
             f"{layout['n_gas']} and {layout['n_star']} (particles outside BoxSize?)"
         )
-    box = float(np.ravel(header.get("BoxSize", 0.0))[0]) * lu
-    if center is None:  # h5py engine: BoxSize / 2, or the middle of the gas's extent
-        if box > 0:
-            center = np.full(3, 0.5 * box)
+    box = _box_pc(header, units)
+    if center is None:
+        if box <= 0 and yt_center is not None:
+            center = yt_center
         else:
-            center = 0.5 * (gas.position.min(axis=0) + gas.position.max(axis=0))
-    header = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in header.items()}
-    meta = {
-        "files": [str(p) for p in files],
-        "units": units.to_dict(),
-        "engine": engine,
-        "gizmo_version": header.get("GIZMO_version"),
-        "box_size_pc": box,
-        "star_mass_field": layout["star_mass_field"],
-        "star_time_field": layout["star_time_field"],
-        "header": header,
-    }
+            center = _default_center(files, header, units, gas_position=gas.position)
     return Snapshot(
         path=path,
         code=CODE,
@@ -709,7 +835,7 @@ def read_snapshot(path, *, center=None, index_dir=None, engine="yt"):
         gas=gas,
         stars=stars,
         center=np.asarray(center, dtype=float).reshape(3),
-        meta=meta,
+        meta=_meta(files, units, engine, header, layout, box),
     )
 
 
@@ -719,27 +845,14 @@ def _read_fields_yt(ds, fields, path, files):
         try:
             ad = ds.all_data()
             ad.get_data(fields)
-            return {fld: ad[fld] for fld in fields}
+            out = {fld: ad[fld] for fld in fields}
+            ad.field_data.clear()  # the caller owns (and converts in place) the only copies
+            return out
         except Exception as exc:
             _diagnose(files)
             raise SnapshotError(
                 f"{path}: yt failed reading the particle fields ({type(exc).__name__}: {exc})"
             ) from exc
-
-
-def _read_fields_h5py(files, fields):
-    """The ``fields`` of every file, concatenated in file order (code units, numpy)."""
-    parts = {fld: [] for fld in fields}
-    for path in files:
-        with _open(path) as f:
-            for ptype, name in fields:
-                if ptype in f and name in f[ptype]:
-                    parts[ptype, name].append(f[ptype][name][...])
-    return {
-        fld: (np.concatenate(chunks) if len(chunks) > 1 else chunks[0])
-        for fld, chunks in parts.items()
-        if chunks
-    }
 
 
 def _check_finite(path, name, arr):

@@ -52,6 +52,7 @@ __all__ = [
     "is_snapshot",
     "particle_file_for",
     "read_snapshot",
+    "read_stars",
     "read_time_myr",
     "snapshot_files",
 ]
@@ -296,9 +297,25 @@ def _particles(fields, path):
     return pick(~is_sink), pick(is_sink), tform_by_tag
 
 
-def _read_yt(path, part_path, has_gpot, with_bgpt, has_particles):
-    """Leaf cells and particles through yt's FLASH frontend (cgs arrays, domain in pc)."""
+def _read_yt(path, part_path, has_gpot, with_bgpt):
+    """Leaf cells through yt's FLASH frontend (cgs arrays, converted in place; domain pc)."""
     from yt.frontends.flash.api import FLASHDataset
+
+    def cgs(ad, field, unit):
+        # yt's own buffer converted in place to ``unit`` (the factor ``to_value`` uses;
+        # 1 for FLASH's cgs code units), then dropped from yt's cache: no copy is kept
+        arr = ad[field]
+        data = arr.ndview if arr.dtype == np.float64 else arr.ndview.astype(np.float64)
+        if not arr.units.is_dimensionless:
+            from unyt import Unit
+
+            factor, _ = arr.units.get_conversion_factor(
+                Unit(unit, registry=arr.units.registry), data.dtype
+            )
+            if factor != 1.0:
+                data *= factor
+        ad.field_data.pop(field, None)
+        return data
 
     try:
         with _yt_session():
@@ -306,28 +323,31 @@ def _read_yt(path, part_path, has_gpot, with_bgpt, has_particles):
             ds = FLASHDataset(str(path), **kwargs)
             try:
                 ad = ds.all_data()
+                first = cgs(ad, ("index", "x"), "cm")
+                x = np.empty((len(first), 3))
+                x[:, 0] = first
+                del first
+                for k, a in ((1, "y"), (2, "z")):
+                    x[:, k] = cgs(ad, ("index", a), "cm")
+                x /= PC_CM
+                dx = cgs(ad, ("index", "dx"), "cm")
+                dx /= PC_CM
                 out = {
-                    "x": np.column_stack([ad["index", a].to_value("cm") for a in "xyz"]) / PC_CM,
-                    "dx": ad["index", "dx"].to_value("cm") / PC_CM,
-                    "vol": ad["index", "cell_volume"].to_value("cm**3"),
-                    "dens": ad["flash", "dens"].to_value("g/cm**3"),
+                    "x": x,
+                    "dx": dx,
+                    "vol": cgs(ad, ("index", "cell_volume"), "cm**3"),
+                    "dens": cgs(ad, ("flash", "dens"), "g/cm**3"),
                     "gpot": None,
                     "bgpt": None,
-                    "particles": None,
                 }
                 if has_gpot:
-                    out["gpot"] = ad["flash", "gpot"].to_value("cm**2/s**2") / ERG_PER_G_PER_KMS2
+                    gpot = cgs(ad, ("flash", "gpot"), "cm**2/s**2")
+                    gpot /= ERG_PER_G_PER_KMS2
+                    out["gpot"] = gpot
                 if with_bgpt and ("flash", "bgpt") in ds.field_list:
                     # erg/g in the file; yt does not know the field, so it has no units
                     out["bgpt"] = np.asarray(ad["flash", "bgpt"].d) / ERG_PER_G_PER_KMS2
-                if has_particles:
-                    out["particles"] = {
-                        name: np.asarray(ad["io", f"particle_{name}"].d, dtype=np.float64)
-                        for name in _PARTICLE_COLUMNS
-                    }
-                    if ("io", "particle_creation_time") in ds.field_list:
-                        ct = ad["io", "particle_creation_time"].d
-                        out["particles"]["creation_time"] = np.asarray(ct, dtype=np.float64)
+                ad.field_data.clear()
                 out["lo"] = ds.domain_left_edge.to_value("cm") / PC_CM
                 out["hi"] = ds.domain_right_edge.to_value("cm") / PC_CM
                 out["n_blocks"] = int(ds.index.num_grids)
@@ -345,73 +365,208 @@ def _read_yt(path, part_path, has_gpot, with_bgpt, has_particles):
     return out
 
 
-def _read_h5py(path, part_path, has_gpot, with_bgpt, has_particles, *, chunk_blocks=256):
-    """Leaf cells and particles straight from the HDF5 datasets, chunk by chunk."""
+def _domain_pc(f, path):
+    """Domain edges (pc) from the runtime parameters xmin .. zmax (cm)."""
+    lo_cm = np.array(
+        [float(_scalar(f, "real runtime parameters", f"{a}min", path)) for a in "xyz"]
+    )
+    hi_cm = np.array(
+        [float(_scalar(f, "real runtime parameters", f"{a}max", path)) for a in "xyz"]
+    )
+    return lo_cm / PC_CM, hi_cm / PC_CM
+
+
+def _read_h5py(path, part_path, has_gpot, with_bgpt, *, chunk_blocks=256):
+    """Leaf cells straight from the HDF5 datasets, chunk by chunk, into preallocated arrays.
+
+    Each output array is allocated once at its final size (float64, n_leaf_cells rows) and
+    filled chunk by chunk; units are converted in place. Peak memory is the outputs plus
+    one chunk of ``chunk_blocks`` blocks.
+    """
     with _open(path) as f:
         node = f["node type"][:]
         leaves = np.flatnonzero(node == 1)
         bbox = f["bounding box"][:]  # (nblocks, 3, 2), cm
         nz, ny, nx = f["dens"].shape[1:]
+        ncell = nx * ny * nz
         names = ["dens"] + (["gpot"] if has_gpot else [])
         if with_bgpt and "bgpt" in f:
             names.append("bgpt")
-        parts = {name: [] for name in [*names, "x", "dx", "vol"]}
+        n = len(leaves) * ncell
+        cat = {name: np.empty(n) for name in [*names, "dx", "vol"]}
+        cat["x"] = np.empty((n, 3))
         ii = (np.arange(nx) + 0.5) / nx
         jj = (np.arange(ny) + 0.5) / ny
         kk = (np.arange(nz) + 0.5) / nz
         for start in range(0, len(leaves), chunk_blocks):
             idx = leaves[start : start + chunk_blocks]
+            rows = slice(start * ncell, (start + len(idx)) * ncell)
             lo, width = bbox[idx, :, 0], bbox[idx, :, 1] - bbox[idx, :, 0]
             for name in names:
                 # one contiguous slab per chunk (parents in between are few), then select
                 slab = f[name][idx[0] : idx[-1] + 1]
-                parts[name].append(slab[idx - idx[0]].astype(np.float64).ravel())
+                cat[name][rows] = slab[idx - idx[0]].ravel()
             shape = (len(idx), nz, ny, nx)
             xs = lo[:, 0, None, None, None] + width[:, 0, None, None, None] * ii
             ys = lo[:, 1, None, None, None] + width[:, 1, None, None, None] * jj[:, None]
             zs = lo[:, 2, None, None, None] + width[:, 2, None, None, None] * kk[:, None, None]
-            parts["x"].append(
-                np.column_stack([np.broadcast_to(a, shape).ravel() for a in (xs, ys, zs)]) / PC_CM
-            )
+            for k, a in enumerate((xs, ys, zs)):
+                cat["x"][rows, k] = np.broadcast_to(a, shape).ravel()
             cell = width / np.array([nx, ny, nz])
-            parts["dx"].append(np.repeat(cell[:, 0], nx * ny * nz) / PC_CM)
-            parts["vol"].append(np.repeat(cell.prod(axis=1), nx * ny * nz))
-        cat = {
-            k: np.concatenate(v) if v else np.zeros((0, 3) if k == "x" else 0)
-            for k, v in parts.items()
-        }
-        lo_cm = np.array(
-            [float(_scalar(f, "real runtime parameters", f"{a}min", path)) for a in "xyz"]
-        )
-        hi_cm = np.array(
-            [float(_scalar(f, "real runtime parameters", f"{a}max", path)) for a in "xyz"]
-        )
+            cat["dx"][rows] = np.repeat(cell[:, 0], ncell)
+            cat["vol"][rows] = np.repeat(cell.prod(axis=1), ncell)
+        cat["x"] /= PC_CM
+        cat["dx"] /= PC_CM
+        for name in ("gpot", "bgpt"):
+            if name in cat:
+                cat[name] /= ERG_PER_G_PER_KMS2
+        lo_pc, hi_pc = _domain_pc(f, path)
         levels = f["refine level"][:]
-    out = {
+    return {
         "x": cat["x"],
         "dx": cat["dx"],
         "vol": cat["vol"],
         "dens": cat["dens"],
-        "gpot": cat["gpot"] / ERG_PER_G_PER_KMS2 if has_gpot else None,
-        "bgpt": cat["bgpt"] / ERG_PER_G_PER_KMS2 if "bgpt" in cat else None,
-        "particles": None,
-        "lo": lo_cm / PC_CM,
-        "hi": hi_cm / PC_CM,
+        "gpot": cat.get("gpot"),
+        "bgpt": cat.get("bgpt"),
+        "lo": lo_pc,
+        "hi": hi_pc,
         "n_blocks": len(node),
-        "max_level": int(levels.max()),
+        "max_level": int(levels.max()) if len(levels) else 0,
     }
-    if has_particles:
-        with _open(part_path or path) as g:
-            pnames = [n.decode("ascii", "ignore").strip() for n in g["particle names"][:, 0]]
-            table = g["tracer particles"][:]
-        missing = [n for n in _PARTICLE_COLUMNS if n not in pnames]
-        if missing:
+
+
+def _read_particles_h5py(src):
+    """The FLASH particle columns D-CAF uses (cgs, float64), or None without particles."""
+    with _open(src) as g:
+        if int(np.sum(g["localnp"][:])) == 0 or g["tracer particles"].shape[0] == 0:
+            return None
+        pnames = [n.decode("ascii", "ignore").strip() for n in g["particle names"][:, 0]]
+        table = g["tracer particles"][:]
+    missing = [n for n in _PARTICLE_COLUMNS if n not in pnames]
+    if missing:
+        raise SnapshotError(f"{src}: particles lack {', '.join(missing)} (not a TORCH file?)")
+    wanted = [*_PARTICLE_COLUMNS] + (["creation_time"] if "creation_time" in pnames else [])
+    return {n: table[:, pnames.index(n)].astype(np.float64) for n in wanted}
+
+
+def _locate(path, star_source, allow_missing_particles):
+    """Check the name and find the particle file: (path, is_plot, part_path or None)."""
+    path = Path(path)
+    if star_source not in _STAR_SOURCES:
+        raise ValueError(f"star_source must be one of {_STAR_SOURCES}, got {star_source!r}")
+    m = _GRID_RE.match(path.name)
+    if m is None:
+        raise SnapshotError(
+            f"{path}: not a FLASH plot file or checkpoint name "
+            "(*_hdf5_plt_cnt_NNNN, *_hdf5_chk_NNNN)"
+        )
+    is_plot = m["kind"] == "plt_cnt"
+    part_path = particle_file_for(path) if is_plot else None
+    if part_path is not None and not part_path.exists():
+        if not path.exists():
+            raise SnapshotError(f"{path}: file not found")
+        if allow_missing_particles or star_source == "amuse":
+            log.warning("%s: particle file %s missing; no FLASH particles", path, part_path.name)
+        else:
             raise SnapshotError(
-                f"{part_path or path}: particles lack {', '.join(missing)} (not a TORCH file?)"
+                f"{path}: particle file {part_path.name} is missing (pass "
+                "allow_missing_particles=True to read it as having no stars)"
             )
-        wanted = [*_PARTICLE_COLUMNS] + (["creation_time"] if "creation_time" in pnames else [])
-        out["particles"] = {n: table[:, pnames.index(n)].astype(np.float64) for n in wanted}
-    return out
+        part_path = None
+    return path, is_plot, part_path
+
+
+def _stars_and_sinks(path, is_plot, part_path, chk_particles, star_source, meta):
+    """Stars and sinks from the particle file (or checkpoint) and, if asked, the AMUSE file."""
+    src = part_path or path
+    fields = None
+    if part_path is not None or (not is_plot and chk_particles):
+        fields = _read_particles_h5py(src)
+    stars, sinks, tform_by_tag = _particles(fields, src)
+    if star_source == "amuse":
+        amuse_path = amuse_file_for(path)
+        if not amuse_path.exists():
+            raise SnapshotError(f"{path}: AMUSE star file {amuse_path.name} is missing")
+        astars, stamp = read_amuse_stars(amuse_path)
+        t_plot = read_time_myr(path)
+        if stamp is not None and not np.isclose(stamp, t_plot, rtol=1e-9, atol=1e-9):
+            log.warning(
+                "%s: timestamp %.9g Myr differs from the FLASH time %.9g Myr of %s",
+                amuse_path,
+                stamp,
+                t_plot,
+                path.name,
+            )
+        tform = np.array([tform_by_tag.get(int(i), np.nan) for i in astars.id], dtype=float)
+        order = np.argsort(astars.id, kind="stable")
+        stars = StarData(
+            id=astars.id[order],
+            position=astars.position[order],
+            velocity=astars.velocity[order],
+            mass=astars.mass[order],
+            formation_time=tform[order],
+        )
+        meta["amuse_file"] = str(amuse_path)
+    meta["star_source"] = star_source
+    return stars, sinks
+
+
+def read_stars(
+    path,
+    *,
+    center=None,
+    star_source="particles",
+    allow_missing_particles=False,
+    engine="yt",
+    **_options,
+):
+    """Read only the stars, sinks, time and centre of a TORCH output (h5py, no grid data).
+
+    Reads the particle file (or the checkpoint's particles, or ``stars{NNNN}.amuse``)
+    and the plot file's scalars and runtime parameters (time, domain); the gas is empty
+    (zero-length arrays). Stars, sinks, time and centre are those :func:`read_snapshot`
+    returns with the same options (both engines read the particles this way).
+
+    Parameters
+    ----------
+    path, center, star_source, allow_missing_particles
+        As for :func:`read_snapshot`.
+    engine : {"yt", "h5py"}
+        Accepted for symmetry with :func:`read_snapshot`; recorded in ``meta``.
+
+    Raises
+    ------
+    SnapshotError
+        As :func:`read_snapshot` for the names, headers and particle files.
+    """
+    if engine not in ("yt", "h5py"):
+        raise ValueError(f"engine must be 'yt' or 'h5py', got {engine!r}")
+    path, is_plot, part_path = _locate(path, star_source, allow_missing_particles)
+    _, chk_particles, precision = _validate(path, part_path)
+    with _open(path) as f:
+        lo, hi = _domain_pc(f, path)
+        n_blocks = f["node type"].shape[0]
+    meta = {
+        "n_blocks": n_blocks,
+        "particle_file": str(part_path) if part_path is not None else None,
+        "kind": "plt" if is_plot else "chk",
+        "precision": precision,
+        "engine": engine,
+        "stars_only": True,
+    }
+    stars, sinks = _stars_and_sinks(path, is_plot, part_path, chk_particles, star_source, meta)
+    ctr = 0.5 * (lo + hi) if center is None else np.asarray(center, float).reshape(3)
+    return Snapshot(
+        path=path,
+        code=CODE,
+        time=read_time_myr(path),
+        gas=GasData(position=np.zeros((0, 3)), mass=np.zeros(0), density=np.zeros(0)),
+        stars=stars,
+        center=ctr,
+        sinks=sinks,
+        meta=meta,
+    )
 
 
 def read_snapshot(
@@ -452,43 +607,17 @@ def read_snapshot(
         Naming the file: missing/truncated/non-HDF5 files, a missing particle or AMUSE
         file, no ``dens``, NaN particle positions, leaf cells that do not tile the domain.
     """
-    path = Path(path)
-    if star_source not in _STAR_SOURCES:
-        raise ValueError(f"star_source must be one of {_STAR_SOURCES}, got {star_source!r}")
     if engine not in ("yt", "h5py"):
         raise ValueError(f"engine must be 'yt' or 'h5py', got {engine!r}")
-    m = _GRID_RE.match(path.name)
-    if m is None:
-        raise SnapshotError(
-            f"{path}: not a FLASH plot file or checkpoint name "
-            "(*_hdf5_plt_cnt_NNNN, *_hdf5_chk_NNNN)"
-        )
-    is_plot = m["kind"] == "plt_cnt"
-    part_path = particle_file_for(path) if is_plot else None
-    if part_path is not None and not part_path.exists():
-        if not path.exists():
-            raise SnapshotError(f"{path}: file not found")
-        if allow_missing_particles or star_source == "amuse":
-            log.warning("%s: particle file %s missing; no FLASH particles", path, part_path.name)
-        else:
-            raise SnapshotError(
-                f"{path}: particle file {part_path.name} is missing (pass "
-                "allow_missing_particles=True to read it as having no stars)"
-            )
-        part_path = None
+    path, is_plot, part_path = _locate(path, star_source, allow_missing_particles)
     has_gpot, chk_particles, precision = _validate(path, part_path)
-    has_particles = part_path is not None or (not is_plot and chk_particles)
-    if has_particles:
-        with _open(part_path or path) as g:
-            has_particles = int(np.sum(g["localnp"][:])) > 0 and g["tracer particles"].shape[0] > 0
-
     if engine == "yt":
-        grid = _read_yt(path, part_path, has_gpot, with_bgpt, has_particles)
+        grid = _read_yt(path, part_path, has_gpot, with_bgpt)
     else:
-        grid = _read_h5py(path, part_path, has_gpot, with_bgpt, has_particles)
-    x, dx, vol_cm3, dens_cgs = grid["x"], grid["dx"], grid["vol"], grid["dens"]
-    gpot, bgpt, domain_lo, domain_hi = grid["gpot"], grid["bgpt"], grid["lo"], grid["hi"]
-    stars, sinks, tform_by_tag = _particles(grid["particles"], part_path or path)
+        grid = _read_h5py(path, part_path, has_gpot, with_bgpt)
+    domain_lo, domain_hi = grid["lo"], grid["hi"]
+    x, dx, vol_cm3, dens_cgs = grid.pop("x"), grid.pop("dx"), grid.pop("vol"), grid.pop("dens")
+    gpot, bgpt = grid.pop("gpot"), grid.pop("bgpt")
     meta = {
         "n_blocks": grid["n_blocks"],
         "max_level": grid["max_level"],
@@ -497,6 +626,7 @@ def read_snapshot(
         "precision": precision,
         "engine": engine,
     }
+    del grid
 
     total = vol_cm3.sum()
     domain = np.prod((domain_hi - domain_lo) * PC_CM)
@@ -506,39 +636,20 @@ def read_snapshot(
         )
     if not np.all(np.isfinite(dens_cgs)):
         raise SnapshotError(f"{path}: 'dens' holds NaN or infinite values")
-    mass = dens_cgs * vol_cm3 / MSUN_G
+    # in place: mass = dens * vol / Msun (in the cell-volume buffer), density in Msun/pc^3
+    mass = vol_cm3
+    mass *= dens_cgs
+    mass /= MSUN_G
+    density = dens_cgs
+    density /= DENS_CGS_PER_MSUN_PC3
     gas = GasData(
         position=x,
         mass=mass,
-        density=dens_cgs / DENS_CGS_PER_MSUN_PC3,
+        density=density,
         potential=gpot,
         smoothing_length=dx,
     )
-    if star_source == "amuse":
-        amuse_path = amuse_file_for(path)
-        if not amuse_path.exists():
-            raise SnapshotError(f"{path}: AMUSE star file {amuse_path.name} is missing")
-        astars, stamp = read_amuse_stars(amuse_path)
-        t_plot = read_time_myr(path)
-        if stamp is not None and not np.isclose(stamp, t_plot, rtol=1e-9, atol=1e-9):
-            log.warning(
-                "%s: timestamp %.9g Myr differs from the FLASH time %.9g Myr of %s",
-                amuse_path,
-                stamp,
-                t_plot,
-                path.name,
-            )
-        tform = np.array([tform_by_tag.get(int(i), np.nan) for i in astars.id], dtype=float)
-        order = np.argsort(astars.id, kind="stable")
-        stars = StarData(
-            id=astars.id[order],
-            position=astars.position[order],
-            velocity=astars.velocity[order],
-            mass=astars.mass[order],
-            formation_time=tform[order],
-        )
-        meta["amuse_file"] = str(amuse_path)
-    meta["star_source"] = star_source
+    stars, sinks = _stars_and_sinks(path, is_plot, part_path, chk_particles, star_source, meta)
     if bgpt is not None:
         meta["bgpt"] = bgpt
     ctr = 0.5 * (domain_lo + domain_hi) if center is None else np.asarray(center, float).reshape(3)
