@@ -51,8 +51,10 @@ __all__ = [
     "find_snapshots",
     "is_snapshot",
     "particle_file_for",
+    "read_n_stars",
     "read_snapshot",
     "read_stars",
+    "read_summary",
     "read_time_myr",
     "snapshot_files",
 ]
@@ -510,6 +512,92 @@ def _stars_and_sinks(path, is_plot, part_path, chk_particles, star_source, meta)
         meta["amuse_file"] = str(amuse_path)
     meta["star_source"] = star_source
     return stars, sinks
+
+
+def _particle_counts(path, is_plot, part_path, chk_particles, star_source):
+    """(n_stars, star mass Msun, n_sinks) from the particle columns csgm and mass only."""
+    n_star, m_star, n_sink = 0, 0.0, 0
+    src = part_path or path
+    if part_path is not None or (not is_plot and chk_particles):
+        with _open(src) as g:
+            if int(np.sum(g["localnp"][:])) > 0 and g["tracer particles"].shape[0] > 0:
+                pnames = [n.decode("ascii", "ignore").strip() for n in g["particle names"][:, 0]]
+                missing = [n for n in ("csgm", "mass") if n not in pnames]
+                if missing:
+                    raise SnapshotError(
+                        f"{src}: particles lack {', '.join(missing)} (not a TORCH file?)"
+                    )
+                table = g["tracer particles"]
+                csgm = table[:, pnames.index("csgm")]
+                mass = table[:, pnames.index("mass")].astype(np.float64) / MSUN_G
+                star = csgm == 0
+                n_star, m_star = int(star.sum()), float(np.sum(mass[star]))
+                n_sink = int((~star).sum())
+    if star_source == "amuse":
+        amuse_path = amuse_file_for(path)
+        if not amuse_path.exists():
+            raise SnapshotError(f"{path}: AMUSE star file {amuse_path.name} is missing")
+        astars, _ = read_amuse_stars(amuse_path)
+        n_star, m_star = astars.n, float(np.sum(astars.mass))
+    return n_star, m_star, n_sink
+
+
+def read_n_stars(path, *, star_source="particles", allow_missing_particles=False, **_options):
+    """Number of stars of a TORCH output (particle ``csgm`` column or the AMUSE file; h5py).
+
+    The count :func:`read_snapshot` would return with the same options.
+    """
+    path, is_plot, part_path = _locate(path, star_source, allow_missing_particles)
+    _, chk_particles, _ = _validate(path, part_path)
+    return _particle_counts(path, is_plot, part_path, chk_particles, star_source)[0]
+
+
+def read_summary(
+    path,
+    *,
+    star_source="particles",
+    allow_missing_particles=False,
+    chunk_blocks=1024,
+    **_options,
+):
+    """Counts and total masses of a TORCH output without yt (h5py; leaf blocks only).
+
+    Gas mass = sum over the leaf blocks (``node type`` 1) of ``dens`` x cell volume,
+    read ``chunk_blocks`` blocks at a time; stars and sinks from the particle columns
+    ``csgm`` and ``mass`` (or the stars from ``stars{NNNN}.amuse``).
+
+    Returns
+    -------
+    dict
+        time_myr, center_pc (domain centre), n_gas (leaf cells), n_stars,
+        gas_mass_msun, star_mass_msun, n_sinks: the keys of the STARFORGE summary, and
+        the values :func:`read_snapshot` gives (masses to rounding).
+    """
+    path, is_plot, part_path = _locate(path, star_source, allow_missing_particles)
+    _, chk_particles, _ = _validate(path, part_path)
+    with _open(path) as f:
+        leaves = np.flatnonzero(f["node type"][:] == 1)
+        bbox = f["bounding box"][:]
+        nz, ny, nx = f["dens"].shape[1:]
+        dens = f["dens"]
+        m_gas = 0.0
+        for start in range(0, len(leaves), chunk_blocks):
+            idx = leaves[start : start + chunk_blocks]
+            slab = dens[idx[0] : idx[-1] + 1][idx - idx[0]]
+            block_mass = slab.reshape(len(idx), -1).sum(axis=1, dtype=np.float64)
+            cell_vol = np.prod(bbox[idx, :, 1] - bbox[idx, :, 0], axis=1) / (nx * ny * nz)
+            m_gas += float(np.dot(block_mass, cell_vol))
+        lo, hi = _domain_pc(f, path)
+    n_star, m_star, n_sink = _particle_counts(path, is_plot, part_path, chk_particles, star_source)
+    return {
+        "time_myr": read_time_myr(path),
+        "center_pc": (0.5 * (lo + hi)).tolist(),
+        "n_gas": int(len(leaves) * nx * ny * nz),
+        "n_stars": n_star,
+        "gas_mass_msun": m_gas / MSUN_G,
+        "star_mass_msun": m_star,
+        "n_sinks": n_sink,
+    }
 
 
 def read_stars(
