@@ -14,12 +14,20 @@ particles, times, side by side in one process:
    (``series[i]``, through yt) and the analysis (``analyse_gas`` + ``star_records``).
 
 Two series over the same time span (n and 2n snapshots) give the cost per added
-snapshot, so start-up cancels. Usage::
+snapshot, so start-up cancels. ``--engines yt h5py`` times the reader and the whole
+extraction with each engine (``read_stars_*``: the stars-only read; ``extract_*``: the
+whole run with the region given; with ``--default-region`` also the default region,
+which adds the stars-only pass). ``--workers 1 2`` instead times the whole run (default
+region) of one series of ``--n-snapshots`` with each worker count. Usage::
 
-    .venv/bin/python benchmarks/extract_baseline.py --n-gas 200000 --n-snapshots 10
+    .venv/bin/python benchmarks/extract_baseline.py --n-gas 200000 --n-snapshots 10 \
+        --engines yt h5py [--default-region] [--memory]
+    .venv/bin/python benchmarks/extract_baseline.py --n-gas 20000 --n-snapshots 50 \
+        --workers 1 2 --engines h5py
 """
 
 import argparse
+import os
 import platform
 import shutil
 import tempfile
@@ -87,41 +95,73 @@ def plain_work(path, radii, edges):
     return enclosed, shell_mass, stats, stars
 
 
-def time_series(directory, radii):
-    series = SnapshotSeries.open(directory)
+def time_series(directory, radii, engines=("yt",), *, default_region=False):
+    """Seconds spent in each stage over the whole series (one pass, warm files)."""
     edges = equal_volume_edges(REGION, 20)
-    t = {"bare": 0.0, "plain": 0.0, "read": 0.0, "analysis": 0.0}
-    for p in series.paths:
+    paths = SnapshotSeries.open(directory).paths
+    t = {"bare": 0.0, "plain": 0.0}
+    for p in paths:
         t0 = time.perf_counter()
         bare_read(p)
         t["bare"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         plain_work(p, radii, edges)
         t["plain"] += time.perf_counter() - t0
-    for i in range(len(series)):
-        t0 = time.perf_counter()
-        snap = series[i]
-        t1 = time.perf_counter()
-        analyse_gas(
-            snap,
-            snap.center,
-            radii=radii,
-            r_cal=radii[1],
-            edges=edges,
-            r_pl0=GAS.R_pl0,
-            enclosed_t0=np.ones(len(radii)),
-        )
-        star_records(snap, snap.center)
-        t["read"] += t1 - t0
-        t["analysis"] += time.perf_counter() - t1
+    for engine in engines:
+        series = SnapshotSeries.open(directory, engine=engine)
+        t[f"read_{engine}"] = t[f"analysis_{engine}"] = t[f"read_stars_{engine}"] = 0.0
+        for i in range(len(series)):
+            t0 = time.perf_counter()
+            series.read_stars(i)
+            t1 = time.perf_counter()
+            snap = series[i]
+            t2 = time.perf_counter()
+            analyse_gas(
+                snap,
+                snap.center,
+                radii=radii,
+                r_cal=radii[1],
+                edges=edges,
+                r_pl0=GAS.R_pl0,
+                enclosed_t0=np.ones(len(radii)),
+            )
+            star_records(snap, snap.center)
+            t[f"read_stars_{engine}"] += t1 - t0
+            t[f"read_{engine}"] += t2 - t1
+            t[f"analysis_{engine}"] += time.perf_counter() - t2
+        for label, opts in [("extract", ExtractOptions(region_radius=REGION))] + (
+            [("extract_default_region", ExtractOptions())] if default_region else []
+        ):
+            out = Path(tempfile.mkdtemp(prefix="dcaf-bench-out-"))
+            try:
+                t0 = time.perf_counter()
+                run_extraction(series, out, options=opts)
+                t[f"{label}_{engine}"] = time.perf_counter() - t0
+            finally:
+                shutil.rmtree(out, ignore_errors=True)
+    return t
+
+
+def warm(directory, engines):
+    """Read every file once per engine (page cache, yt's index files)."""
+    for engine in engines:
+        series = SnapshotSeries.open(directory, engine=engine)
+        for i in range(len(series)):
+            series[i]
+    for p in SnapshotSeries.open(directory).paths:
+        bare_read(p)
+
+
+def workers_run(directory, workers, engine):
+    """Whole run_extraction with the default region and ``workers`` workers (s)."""
+    series = SnapshotSeries.open(directory, engine=engine)
     out = Path(tempfile.mkdtemp(prefix="dcaf-bench-out-"))
     try:
         t0 = time.perf_counter()
-        run_extraction(series, out, options=ExtractOptions(region_radius=REGION))
-        t["extract"] = time.perf_counter() - t0
+        run_extraction(series, out, options=ExtractOptions(), workers=workers)
+        return time.perf_counter() - t0
     finally:
         shutil.rmtree(out, ignore_errors=True)
-    return t
 
 
 def _rss_bytes():
@@ -133,8 +173,6 @@ def _rss_bytes():
 
 
 def _memory_child(directory, index, queue):
-    import resource
-
     series = SnapshotSeries.open(directory)
     path = series.paths[index]
     with h5py.File(path, "r") as f:
@@ -158,7 +196,8 @@ def _memory_child(directory, index, queue):
         enclosed_t0=np.ones(len(radii)),
     )
     star_records(snap, snap.center)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    with open("/proc/self/status") as fh:  # VmHWM: ru_maxrss keeps the forking parent's peak
+        peak = next(int(ln.split()[1]) * 1024 for ln in fh if ln.startswith("VmHWM:"))
     queue.put((field_bytes, peak - base, base))
 
 
@@ -175,17 +214,67 @@ def peak_memory(directory, index):
     return out
 
 
+def _machine():
+    cpu = "unknown CPU"
+    with open("/proc/cpuinfo") as fh:
+        for line in fh:
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    load = os.getloadavg()
+    return (
+        f"machine: {platform.node()}, {os.cpu_count()} cores ({cpu}), python "
+        f"{platform.python_version()}; load average at the end {load[0]:.2f} {load[1]:.2f} "
+        f"{load[2]:.2f}"
+    )
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n-gas", type=int, default=200_000)
     ap.add_argument("--n-snapshots", type=int, default=10, help="the short series (n and 2n)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--engines", nargs="+", default=["yt"], choices=("yt", "h5py"))
+    ap.add_argument(
+        "--default-region",
+        action="store_true",
+        help="also time run_extraction with the default region (stars-only pass first)",
+    )
     ap.add_argument("--memory", action="store_true", help="also peak memory of one snapshot")
+    ap.add_argument(
+        "--workers",
+        type=int,
+        nargs="+",
+        default=None,
+        help="instead: one series of --n-snapshots, whole run with each worker count",
+    )
     args = ap.parse_args()
     radii = np.asarray([0.5, 0.8, 1.2, 1.9, 2.9, 4.2])
     base = Path(tempfile.mkdtemp(prefix="dcaf-bench-"))
     rows = {}
     try:
+        if args.workers:
+            n = args.n_snapshots
+            d = base / f"n{n}"
+            times = np.concatenate(([0.3], np.linspace(0.5, 4.5, n - 1)))
+            write_series(
+                d,
+                layout="starforge",
+                gas=GAS,
+                stars=StarFormation(M_star=500.0),
+                times_myr=times,
+                seed=args.seed,
+                n_gas=args.n_gas,
+            )
+            warm(d, args.engines)
+            print(_machine())
+            print(f"{n} snapshots of {args.n_gas} gas particles, default region")
+            print("| engine | workers | whole run (s) |")
+            print("|---|---|---|")
+            for engine in args.engines:
+                for w in args.workers:
+                    print(f"| {engine} | {w} | {workers_run(d, w, engine):.2f} |")
+            return
         for n in (args.n_snapshots, 2 * args.n_snapshots):
             times = np.concatenate(([0.3], np.linspace(0.5, 4.5, n - 1)))  # t0 = 0.5
             d = base / f"n{n}"
@@ -198,28 +287,29 @@ def main():
                 seed=args.seed,
                 n_gas=args.n_gas,
             )
-            time_series(d, radii)  # warm the page cache and yt's index files
-            rows[n] = time_series(d, radii)
+            warm(d, args.engines)
+            rows[n] = time_series(d, radii, args.engines, default_region=args.default_region)
             if args.memory and n == args.n_snapshots:
                 mem = peak_memory(d, n - 1)
+            shutil.rmtree(d, ignore_errors=True)
     finally:
         shutil.rmtree(base, ignore_errors=True)
     n1, n2 = sorted(rows)
-    print(
-        f"machine: {platform.node()} {platform.processor() or platform.machine()}, "
-        f"python {platform.python_version()}; N_gas = {args.n_gas}, fractions "
-        f"{DEFAULT_FRACTIONS}"
-    )
+    print(_machine())
+    print(f"N_gas = {args.n_gas}, fractions {DEFAULT_FRACTIONS}")
     print(f"| stage | total, n={n1} (s) | total, n={n2} (s) | per added snapshot (ms) |")
     print("|---|---|---|---|")
     per = {}
-    for key in ("bare", "plain", "read", "analysis", "extract"):
+    for key in rows[n1]:
         per[key] = 1e3 * (rows[n2][key] - rows[n1][key]) / (n2 - n1)
         print(f"| {key} | {rows[n1][key]:.3f} | {rows[n2][key]:.3f} | {per[key]:.1f} |")
-    print(
-        f"extract / plain per snapshot: {per['extract'] / per['plain']:.2f}x; "
-        f"analysis alone / plain: {per['analysis'] / per['plain']:.2f}x"
-    )
+    for engine in args.engines:
+        print(
+            f"{engine}: extract / plain per snapshot "
+            f"{per['extract_' + engine] / per['plain']:.2f}x; "
+            f"read / bare {per['read_' + engine] / per['bare']:.1f}x; analysis / plain "
+            f"{per['analysis_' + engine] / per['plain']:.2f}x"
+        )
     if args.memory:
         fb, grow, base = mem
         print(

@@ -1,0 +1,211 @@
+"""Peak memory of one snapshot read against the bytes of the fields read (docs/benchmarks.md).
+
+Writes one synthetic snapshot (STARFORGE: ``write_series`` with N gas particles, float32
+fields as STARFORGE writes them; TORCH: ``write_torch_snapshot`` with ~1.3x10^6 leaf
+cells by default), then reads it in a fresh process per engine and reports
+
+- ``field bytes``: the bytes, as stored in the file, of the fields the reader reads
+  (STARFORGE: PartType0 Coordinates, Velocities, Masses, Density, SmoothingLength,
+  Potential and the PartType5 fields; TORCH: ``dens`` and ``gpot`` of
+  the leaf blocks and the particle table);
+- ``output bytes``: the bytes of the arrays in the returned Snapshot (float64);
+- ``peak``: peak RSS growth (``VmHWM``) of the read above the RSS after the imports
+  (``unyt``, and for yt ``yt``) and one header read, and its ratio to the field bytes;
+  the floor is the output itself (float64 arrays from float32 fields: ~1.5x).
+
+``--src DIR`` reads with the ``dcaf_extract`` package found in DIR instead (e.g. an
+earlier commit unpacked with ``git archive REV dcaf_extract | tar -x -C DIR``), to compare
+before and after in one run. Usage::
+
+    .venv/bin/python benchmarks/extract_memory.py --n-gas 1000000 [--code torch] \
+        [--engines yt h5py] [--src /tmp/before]
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _status(key):
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith(key + ":"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+def _rss():
+    return _status("VmRSS")
+
+
+def _hwm():
+    """This process image's peak RSS (VmHWM: unlike ru_maxrss, not the forking parent's)."""
+    return _status("VmHWM")
+
+
+def _field_bytes(code, path):
+    import h5py
+
+    if code == "starforge":
+        gas = ("Coordinates", "Velocities", "Masses", "Density", "SmoothingLength", "Potential")
+        star = ("ParticleIDs", "Coordinates", "Velocities", "ProtoStellarAge")
+        total = 0
+        with h5py.File(path, "r") as f:
+            total += sum(f["PartType0"][k].nbytes for k in gas if k in f["PartType0"])
+            if "PartType5" in f:
+                g = f["PartType5"]
+                total += sum(g[k].nbytes for k in star if k in g)
+                total += g["BH_Mass" if "BH_Mass" in g else "Masses"].nbytes
+        return total
+    from dcaf_extract.formats.torch import particle_file_for
+
+    with h5py.File(path, "r") as f:
+        leaves = int(np.sum(f["node type"][:] == 1))
+        per_block = f["dens"].dtype.itemsize * int(np.prod(f["dens"].shape[1:]))
+        total = leaves * per_block * (1 + ("gpot" in f))
+    part = particle_file_for(path)
+    if part is not None and part.exists():
+        with h5py.File(part, "r") as g:
+            total += g["tracer particles"].nbytes
+    return total
+
+
+def _output_bytes(snap):
+    total = 0
+    for data in (snap.gas, snap.stars, snap.sinks):
+        if data is None:
+            continue
+        for v in vars(data).values():
+            if isinstance(v, np.ndarray):
+                total += v.nbytes
+    return total
+
+
+def child(code, path, engine):
+    """Read once in this (fresh) process; print one JSON line."""
+    if code == "starforge":
+        from dcaf_extract.formats.starforge import read_snapshot, read_time_myr
+    else:
+        from dcaf_extract.formats.torch import read_snapshot, read_time_myr
+    import unyt  # noqa: F401  (imports are not the reader's memory: units, and yt)
+
+    if engine == "yt":
+        import yt  # noqa: F401
+    fb = _field_bytes(code, path)
+    read_time_myr(path)  # header only: the unit machinery's lazy imports happen here
+    base = _rss()
+    t = time.perf_counter()
+    snap = read_snapshot(path, engine=engine)
+    wall = time.perf_counter() - t
+    peak = _hwm()
+    print(
+        json.dumps(
+            {
+                "field_bytes": fb,
+                "output_bytes": _output_bytes(snap),
+                "base": base,
+                "peak_growth": peak - base,
+                "wall": wall,
+                "n": snap.gas.n,
+            }
+        )
+    )
+
+
+def write_snapshot(code, directory, n_gas, cells_per_scale):
+    """One synthetic snapshot with stars; its path."""
+    if code == "starforge":
+        from dcaf_extract.gasmodel import TwoPhaseGasModel
+        from dcaf_extract.synthetic import StarFormation, write_series
+
+        gas = TwoPhaseGasModel(M0=4000.0, R_pl0=1.5, t_ge=2.5, F_ret_max=2.5, t_exp=1.2, t0=0.5)
+        s = write_series(
+            directory,
+            layout="starforge",
+            gas=gas,
+            stars=StarFormation(M_star=500.0),
+            times_myr=np.array([0.5, 2.0]),
+            seed=1,
+            n_gas=n_gas,
+        )
+        return s.paths[-1]
+    from dcaf_extract import plummer
+    from dcaf_extract.snapshot import StarData
+    from dcaf_extract.writers.torch import write_torch_snapshot
+
+    rng = np.random.default_rng(1)
+    n = 1000
+    stars = StarData(
+        id=np.arange(n, dtype=np.int64),
+        position=np.clip(plummer.sample_positions(n, 0.5, rng), -7.0, 7.0),
+        velocity=rng.normal(0.0, 1.0, (n, 3)),
+        mass=rng.uniform(0.1, 5.0, n),
+        formation_time=rng.uniform(0.0, 1.0, n),
+    )
+    paths = write_torch_snapshot(
+        directory,
+        1,
+        time_myr=1.0,
+        gas_mass=1.0e4,
+        gas_scale_radius=1.0,
+        center_pc=np.zeros(3),
+        box_size_pc=16.0,
+        stars=stars,
+        max_level=6,
+        base_blocks=2,
+        cells_per_scale=cells_per_scale,
+    )
+    return paths[0]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--code", choices=("starforge", "torch"), default="starforge")
+    ap.add_argument("--n-gas", type=int, default=1_000_000, help="STARFORGE gas particles")
+    ap.add_argument("--cells-per-scale", type=float, default=18.0, help="TORCH resolution")
+    ap.add_argument("--engines", nargs="+", default=["yt", "h5py"])
+    ap.add_argument("--src", action="append", default=[], help="other dcaf_extract trees")
+    ap.add_argument("--child", nargs=3, metavar=("CODE", "PATH", "ENGINE"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        child(args.child[0], Path(args.child[1]), args.child[2])
+        return
+    here = str(Path(__file__).resolve().parent.parent)
+    with tempfile.TemporaryDirectory(prefix="dcaf-mem-") as tmp:
+        path = write_snapshot(args.code, Path(tmp) / "run", args.n_gas, args.cells_per_scale)
+        print(f"{args.code} snapshot {path}")
+        print(
+            "| tree | engine | elements | field bytes (MiB) | output (MiB) | peak growth (MiB) "
+            "| peak / field bytes | read (s) |"
+        )
+        print("|---|---|---|---|---|---|---|---|")
+        for src in [here, *args.src]:
+            env = dict(os.environ, PYTHONPATH=src)
+            for engine in args.engines:
+                out = subprocess.run(
+                    [sys.executable, __file__, "--child", args.code, str(path), engine],
+                    env=env,
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                    cwd=tmp,
+                )
+                r = json.loads(out.stdout.strip().splitlines()[-1])
+                mib = 2**20
+                print(
+                    f"| {'this' if src == here else src} | {engine} | {r['n']} | "
+                    f"{r['field_bytes'] / mib:.1f} | {r['output_bytes'] / mib:.1f} | "
+                    f"{r['peak_growth'] / mib:.1f} | {r['peak_growth'] / r['field_bytes']:.2f} | "
+                    f"{r['wall']:.2f} |"
+                )
+
+
+if __name__ == "__main__":
+    main()
