@@ -359,20 +359,7 @@ def benchmark_model(path, *, name=None, realizations=1, t_end=25.0, base_dir=Non
         path = Path(base_dir) / path
     row = _read_benchmark(path)
     where = f"benchmark {path}"
-    keys = (
-        "M_star",
-        "SFE",
-        "F_ret_max",
-        "t_ff",
-        "t_ge",
-        "t_exp",
-        "eta_sigma",
-        "eta_r",
-        "kappa_sigma",
-        "M0",
-        "R_pl0",
-    )
-    p = {k: _positive(row, k, where) for k in keys}
+    p = {k: _positive(row, k, where) for k in SEED_PARAMETERS}
     p["t_end"] = float(t_end)
     p["M_cl"] = p["M_star"] / p["SFE"]
     p["R_cl"] = float("nan")
