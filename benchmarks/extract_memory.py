@@ -13,9 +13,10 @@ cells by default), then reads it in a fresh process per engine and reports
   (``unyt``, and for yt ``yt``) and one header read, and its ratio to the field bytes;
   the floor is the output itself (float64 arrays from float32 fields: ~1.5x).
 
-``--src DIR`` reads with the ``dcaf_extract`` package found in DIR instead (e.g. an
-earlier commit unpacked with ``git archive REV dcaf_extract | tar -x -C DIR``), to compare
-before and after in one run. Usage::
+A first, untimed yt read builds yt's particle index file beside the snapshot, so that
+no measured read pays for it. ``--src DIR`` reads with the ``dcaf_extract`` package found
+in DIR instead (e.g. an earlier commit unpacked with ``git archive REV dcaf_extract |
+tar -x -C DIR``), to compare before and after in one run. Usage::
 
     .venv/bin/python benchmarks/extract_memory.py --n-gas 1000000 [--code torch] \
         [--engines yt h5py] [--src /tmp/before]
@@ -186,6 +187,14 @@ def main():
             "| peak / field bytes | read (s) |"
         )
         print("|---|---|---|---|---|---|---|---|")
+        if "yt" in args.engines:  # build yt's index file once, so no variant pays for it
+            subprocess.run(
+                [sys.executable, __file__, "--child", args.code, str(path), "yt"],
+                env=dict(os.environ, PYTHONPATH=here),
+                capture_output=True,
+                check=True,
+                cwd=tmp,
+            )
         for src in [here, *args.src]:
             env = dict(os.environ, PYTHONPATH=src)
             for engine in args.engines:
