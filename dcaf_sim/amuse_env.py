@@ -7,6 +7,10 @@ import time.
 - OpenMPI refuses to start as root unless ``OMPI_ALLOW_RUN_AS_ROOT`` and
   ``OMPI_ALLOW_RUN_AS_ROOT_CONFIRM`` are set; as root (CI, containers) they are
   set here, unless the user set them already.
+- OpenMPI binds every worker it spawns to core 0 (its default binding policy
+  for small jobs), so two realizations side by side on one node shared one
+  core: ``OMPI_MCA_hwloc_base_binding_policy=none`` is set here (unless the
+  user set it), which doubled the throughput of two runs on 2 cores.
 - The worker channel defaults to ``sockets``: the ``mpi`` channel busy-polls
   (about 25x the system CPU for the same wall time) and cannot spawn workers
   inside Dask worker processes. ``DCAF_AMUSE_CHANNEL=mpi`` overrides.
@@ -32,7 +36,11 @@ _ROOT_VARIABLES = ("OMPI_ALLOW_RUN_AS_ROOT", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM")
 
 
 def configure_amuse_environment():
-    """Set the OpenMPI root variables when running as root; idempotent."""
+    """Set OpenMPI's variables for AMUSE workers (binding, root); idempotent.
+
+    Only variables the user has not set are touched.
+    """
+    os.environ.setdefault("OMPI_MCA_hwloc_base_binding_policy", "none")
     if hasattr(os, "geteuid") and os.geteuid() == 0:
         for name in _ROOT_VARIABLES:
             os.environ.setdefault(name, "1")

@@ -50,3 +50,28 @@ def test_petar_conserves_energy_of_a_virialised_plummer_sphere():
     energy_error, virial_ratio = _integrate_plummer(petar.Petar, n=100, crossing_times=3, seed=7)
     assert energy_error < 1e-4
     assert virial_ratio == pytest.approx(0.5, abs=0.1)
+
+
+@pytest.mark.amuse
+def test_workers_are_not_pinned_to_one_core():
+    """OpenMPI binds spawned workers to core 0 by default: side-by-side runs would share it."""
+    import os
+
+    from amuse.community.ph4 import Ph4
+
+    cpus = os.sched_getaffinity(0)
+    if len(cpus) < 2:
+        pytest.skip("needs at least 2 CPUs to tell binding from no binding")
+    codes = [Ph4(channel_type=worker_channel()) for _ in range(2)]
+    try:
+        import psutil
+
+        workers = [
+            p for p in psutil.Process().children(recursive=True) if "ph4_worker" in p.name()
+        ]
+        assert len(workers) == 2
+        for worker in workers:
+            assert set(worker.cpu_affinity()) == cpus
+    finally:
+        for code in codes:
+            code.stop()
