@@ -1,0 +1,91 @@
+"""yt's particle index on its own: its build cost, and a read with it cached.
+
+Writes one synthetic STARFORGE snapshot of N gas particles, then in fresh
+interpreters (so no in-process cache helps) times:
+
+1. ``starforge.load_yt`` + ``ds.index`` with no ``.ewah`` file (cold: builds and
+   writes the index),
+2. the same with the index file present (warm),
+3. a full ``starforge.read_snapshot(engine="yt")`` with the index present,
+4. the same read with ``engine="h5py"`` (no index at all).
+
+Usage::
+
+    .venv/bin/python benchmarks/extract_yt_index.py --n-gas 1000000 -o /tmp/yt_index
+"""
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+CHILD = r"""
+import json, sys, time
+from pathlib import Path
+path, step = Path(sys.argv[1]), sys.argv[2]
+t0 = time.perf_counter()
+from dcaf_extract.formats import starforge
+if step in ("cold", "warm"):
+    ds, _ = starforge.load_yt(path)
+    ds.index
+else:
+    starforge.read_snapshot(path, engine=step)
+print(json.dumps({"step": step, "seconds": time.perf_counter() - t0}))
+"""
+
+
+def child(path, step):
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, str(path), step], capture_output=True, text=True, check=True
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])["seconds"]
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--n-gas", type=int, default=1_000_000)
+    parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("-o", "--outdir", type=Path, required=True)
+    args = parser.parse_args(argv)
+
+    from dcaf_extract import synthetic
+
+    snaps = args.outdir / f"n{args.n_gas}"
+    if not snaps.exists():
+        gas = synthetic.benchmark_gas()
+        synthetic.write_series(
+            snaps,
+            layout="starforge",
+            gas=gas,
+            stars={"M_star": 300.0},
+            times_myr=[gas.t0 + 1.0],
+            seed=1,
+            n_gas=args.n_gas,
+        )
+    path = next(p for p in sorted(snaps.glob("*.hdf5")))
+    from dcaf_extract.formats import starforge as sf
+
+    ewah = sf.index_filename(path)
+    rows = {"cold": [], "warm": [], "yt": [], "h5py": []}
+    for _ in range(args.repeat):
+        ewah.unlink(missing_ok=True)
+        rows["cold"].append(child(path, "cold"))
+        rows["warm"].append(child(path, "warm"))
+        rows["yt"].append(child(path, "yt"))
+        rows["h5py"].append(child(path, "h5py"))
+    print(f"N = {args.n_gas} gas particles, {path} ({path.stat().st_size / 2**20:.0f} MiB)")
+    print("best of", args.repeat, "fresh interpreters (seconds, imports included):")
+    for step, label in (
+        ("cold", "yt load + index, no .ewah (builds it)"),
+        ("warm", "yt load + index, .ewah present"),
+        ("yt", "read_snapshot(engine='yt'), .ewah present"),
+        ("h5py", "read_snapshot(engine='h5py')"),
+    ):
+        print(f"  {label:45s} {min(rows[step]):6.2f}")
+    build = min(rows["cold"]) - min(rows["warm"])
+    print(f"  {'index build on its own (cold - warm)':45s} {build:6.2f}")
+
+
+if __name__ == "__main__":
+    main()
