@@ -75,3 +75,13 @@ def test_amuse_worker_starts_as_root_without_user_settings(tmp_path):
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith("started")
     assert "cite" not in out.stdout
+
+
+def test_ruff_lint_and_format_are_clean():
+    """CONTRIBUTING promises a clean `ruff check` and `ruff format --check`; CI keeps it."""
+    ruff = BIN / "ruff"
+    if not ruff.exists():
+        pytest.skip("ruff is not installed in this environment (dev group)")
+    for args in (["check", "."], ["format", "--check", "."]):
+        out = subprocess.run([ruff, *args], cwd=ROOT, capture_output=True, text=True)
+        assert out.returncode == 0, out.stdout + out.stderr
