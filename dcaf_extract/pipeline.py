@@ -451,6 +451,22 @@ def _unprefixed(d, prefix):
 # --------------------------------------------------------------------- tasks
 
 
+def gas_fields_needed(cell_mass, code=None):
+    """Optional gas fields the analysis uses: the potential, and the cell sizes when
+    masses are spread over cells (``cell_mass``; "auto" spreads all but SPH snapshots)."""
+    spread = cell_mass == "spread" or (cell_mass == "auto" and code != "starforge")
+    return ("potential", "smoothing_length") if spread else ("potential",)
+
+
+def _read_gas(series, i, cell_mass):
+    """Snapshot ``i`` with the gas fields the analysis needs (all where the series
+    cannot be told: a plain ``series[i]``)."""
+    reader = getattr(series, "read", None)
+    if reader is None:
+        return series[i]
+    return reader(i, gas_fields=gas_fields_needed(cell_mass, getattr(series, "code", None)))
+
+
 def _read_stars(series, i):
     reader = getattr(series, "read_stars", None)
     if reader is not None:
@@ -488,7 +504,7 @@ def _gas_task(series, i, cache_dir, key, center, context, snapshot=None, spill=N
     if arrays is None or stars is None:
         snap = snapshot
         if snap is None:
-            snap, nread = series[i], 1
+            snap, nread = _read_gas(series, i, context["cell_mass"]), 1
         c = analysis_center(snap, center)
         arrays = gas_arrays(snap, c, cell_mass=context["cell_mass"])
         stars = star_records(snap, c)
@@ -677,7 +693,7 @@ def run_extraction(
     if onset is None:
         arrays0 = _load(cache_dir, spill_keys[i0])
         if arrays0 is None:
-            snap0 = series[i0]
+            snap0 = _read_gas(series, i0, options.cell_mass)
             reads += 1
             arrays0 = gas_arrays(
                 snap0, analysis_center(snap0, center_arr), cell_mass=options.cell_mass

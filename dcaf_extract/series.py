@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import formats
+from .formats import DEFAULT_ENGINE, check_engine
 from .snapshot import GasData, SnapshotError
 
 __all__ = ["SnapshotSeries", "STAR_SOURCES"]
@@ -67,7 +68,8 @@ class SnapshotSeries:
         field_map=None,
         star_source="particles",
         index_dir=None,
-        engine="yt",
+        engine=DEFAULT_ENGINE,
+        gas_fields=None,
     ):
         """Find, check and order the snapshots in ``directory``.
 
@@ -84,9 +86,13 @@ class SnapshotSeries:
             TORCH: stars from the FLASH particle file or from the ``stars*.amuse`` files.
         index_dir : path-like, optional
             Where yt caches particle indices (default beside the snapshot if writable).
-        engine : {"yt", "h5py"}
-            How STARFORGE and TORCH fields are read: through yt (default) or straight
-            from the HDF5 files (same arrays, faster for large snapshots).
+        engine : {"h5py", "yt"}
+            How STARFORGE and TORCH fields are read: straight from the HDF5 files
+            (default) or through yt's frontends (the same arrays, several times slower).
+            Generic datasets (``code="yt"``) are always read by yt.
+        gas_fields : iterable of str, optional
+            STARFORGE: which optional gas fields to read (see
+            :data:`dcaf_extract.formats.starforge.OPTIONAL_GAS_FIELDS`); default all.
 
         Raises
         ------
@@ -106,9 +112,10 @@ class SnapshotSeries:
             paths = module.find_snapshots(directory)
             if not paths:
                 raise SnapshotError(f"{directory}: no {code} snapshots found")
-        if engine not in ("yt", "h5py"):
-            raise ValueError(f"engine must be 'yt' or 'h5py', got {engine!r}")
+        check_engine(engine)
         options = {"index_dir": index_dir, "star_source": star_source, "engine": engine}
+        if gas_fields is not None:
+            options["gas_fields"] = tuple(gas_fields)
         if field_map is not None:
             options["field_map"] = field_map
         times = np.array([_call(module.read_time_myr, p, **options) for p in paths], dtype=float)
@@ -143,11 +150,22 @@ class SnapshotSeries:
             raise TypeError(
                 "SnapshotSeries indices are integers (snapshots are read one at a time)"
             )
+        return self.read(i)
+
+    def read(self, i, *, gas_fields=None):
+        """Read snapshot ``i`` (time order); ``gas_fields`` overrides the series' choice.
+
+        ``gas_fields`` (STARFORGE; other formats read what they have) names the optional
+        gas fields to read, see :data:`dcaf_extract.formats.starforge.OPTIONAL_GAS_FIELDS`.
+        """
         n = len(self.paths)
         if not -n <= i < n:
             raise IndexError(f"snapshot index {i} out of range for {n} snapshots")
         i %= n
-        snap = _call(self.module.read_snapshot, self.paths[i], center=self.center, **self.options)
+        options = dict(self.options)
+        if gas_fields is not None:
+            options["gas_fields"] = tuple(gas_fields)
+        snap = _call(self.module.read_snapshot, self.paths[i], center=self.center, **options)
         self._n_stars[i] = snap.stars.n
         return snap
 

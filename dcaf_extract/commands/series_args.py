@@ -1,5 +1,7 @@
 """Command-line options that say which snapshot series to read (shared by subcommands)."""
 
+from ..formats import DEFAULT_ENGINE, ENGINES
+
 __all__ = ["add_series_arguments", "open_series"]
 
 
@@ -28,10 +30,10 @@ def add_series_arguments(parser):
     parser.add_argument("--index-dir", default=None, help="where yt caches its particle indices")
     parser.add_argument(
         "--engine",
-        choices=("yt", "h5py"),
-        default="yt",
-        help="read fields through yt (default) or straight from the HDF5 files (same "
-        "arrays; several times faster on large snapshots)",
+        choices=ENGINES,
+        default=DEFAULT_ENGINE,
+        help="STARFORGE and TORCH: read the fields straight from the HDF5 files (h5py, "
+        "default) or through yt's frontends (yt: the same arrays, several times slower)",
     )
 
 

@@ -20,7 +20,16 @@ from pathlib import Path
 
 from ..snapshot import SnapshotError
 
-__all__ = ["DETECTABLE", "FORMAT_MODULES", "available_formats", "detect", "get_format"]
+__all__ = [
+    "DEFAULT_ENGINE",
+    "DETECTABLE",
+    "ENGINES",
+    "FORMAT_MODULES",
+    "available_formats",
+    "check_engine",
+    "detect",
+    "get_format",
+]
 
 log = logging.getLogger(__name__)
 
@@ -29,6 +38,22 @@ FORMAT_MODULES = {"starforge": "starforge", "torch": "torch", "yt": "generic"}
 
 #: codes that :func:`detect` looks for (generic yt datasets need an explicit field map)
 DETECTABLE = ("starforge", "torch")
+
+#: How the STARFORGE and TORCH readers get the gas fields: straight from the HDF5
+#: datasets ("h5py") or through yt's gizmo / FLASH frontends ("yt"). Both give the same
+#: arrays (tests/extract_io, tests/extract_torch). Generic datasets are always read by yt.
+ENGINES = ("h5py", "yt")
+#: "h5py": yt builds a field registry for every dataset it loads (0.6-0.8 s per
+#: snapshot here, whatever its size), more than twice the whole analysis of a 10^6
+#: particle snapshot; see docs/design.md, "Readers: h5py by default".
+DEFAULT_ENGINE = "h5py"
+
+
+def check_engine(engine):
+    """``engine`` if it is one of :data:`ENGINES`, else ValueError naming the choices."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    return engine
 
 
 def get_format(code):

@@ -1,4 +1,4 @@
-"""STARFORGE / GIZMO HDF5 snapshots, read through yt's gizmo frontend.
+"""STARFORGE / GIZMO HDF5 snapshots (h5py, or yt's gizmo frontend).
 
 Layouts: a single file (``snapshot_NNN.hdf5``; any name works) or a multi-file
 snapshot, a directory ``snapdir_NNN`` of ``snapshot_NNN.K.hdf5`` (K = 0 ..
@@ -15,8 +15,9 @@ assumed, with a :class:`UnitsFallbackWarning`. yt caches its particle index in a
 ``.ewah`` file: beside the snapshot when that directory is writable, else under
 :func:`cache_dir` (``$DCAF_CACHE`` or ``~/.cache/dcaf``), or in ``index_dir``.
 
-Header sniffing, validation and times use h5py only (cheap); the particle fields are
-read through yt, all in one pass over the files.
+Header sniffing, validation, times and the stars use h5py only (cheap). The gas fields
+are read straight from the files with h5py (``engine="h5py"``, the default) or through
+yt's gizmo frontend (``engine="yt"``); both give the same arrays, bit for bit.
 """
 
 import contextlib
@@ -34,12 +35,14 @@ import numpy as np
 
 from ..constants import G_PC_KMS2_PER_MSUN
 from ..snapshot import GasData, Snapshot, SnapshotError, StarData
+from . import DEFAULT_ENGINE, ENGINES, check_engine
 
 __all__ = [
     "load_yt",
     "quiet_yt",
     "CODE",
     "ENGINES",
+    "OPTIONAL_GAS_FIELDS",
     "STARFORGE_UNITS",
     "GizmoUnits",
     "UnitsFallbackWarning",
@@ -594,8 +597,24 @@ def _to_inplace(arr, code_unit, target):
     return data
 
 
-#: How :func:`read_snapshot` reads the particle fields.
-ENGINES = ("yt", "h5py")
+#: Gas fields :func:`read_snapshot` reads only when asked (``gas_fields``) and present.
+OPTIONAL_GAS_FIELDS = ("velocity", "smoothing_length", "potential")
+
+
+def _check_gas_fields(gas_fields):
+    """The optional gas fields to read: all of them for None, else the names given."""
+    if gas_fields is None:
+        return set(OPTIONAL_GAS_FIELDS)
+    if isinstance(gas_fields, str):
+        gas_fields = (gas_fields,)
+    wanted = set(gas_fields)
+    unknown = sorted(wanted - set(OPTIONAL_GAS_FIELDS))
+    if unknown:
+        raise ValueError(
+            f"gas_fields: unknown field(s) {', '.join(unknown)}; choose from "
+            f"{', '.join(OPTIONAL_GAS_FIELDS)} (position, mass and density are always read)"
+        )
+    return wanted
 
 
 def _read_column(files, group, name, *, dtype=np.float64, scale=None):
@@ -697,7 +716,7 @@ def _empty_gas():
     return GasData(position=np.zeros((0, 3)), mass=np.zeros(0), density=np.zeros(0))
 
 
-def read_stars(path, *, center=None, engine="yt", **_options):
+def read_stars(path, *, center=None, engine=DEFAULT_ENGINE, **_options):
     """Read only the stars, time and centre of a snapshot (h5py: PartType5 + Header).
 
     The stars, time and centre are those :func:`read_snapshot` returns (both engines
@@ -711,7 +730,7 @@ def read_stars(path, *, center=None, engine="yt", **_options):
     center : (3,) float, optional
         Analysis centre, pc; default the domain centre (BoxSize / 2; without a BoxSize
         the middle of the gas's extent, from the coordinates read in blocks).
-    engine : {"yt", "h5py"}
+    engine : {"h5py", "yt"}
         Accepted for symmetry with :func:`read_snapshot`; recorded in ``meta``.
 
     Raises
@@ -719,8 +738,7 @@ def read_stars(path, *, center=None, engine="yt", **_options):
     SnapshotError
         As :func:`read_snapshot` for the Header and the PartType5 group.
     """
-    if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    check_engine(engine)
     path = Path(path)
     files = snapshot_files(path)
     layout = _validate_layout(files)
@@ -742,7 +760,7 @@ def read_stars(path, *, center=None, engine="yt", **_options):
     )
 
 
-def read_snapshot(path, *, center=None, index_dir=None, engine="yt"):
+def read_snapshot(path, *, center=None, index_dir=None, engine=DEFAULT_ENGINE, gas_fields=None):
     """Read one STARFORGE / GIZMO snapshot into D-CAF units.
 
     Parameters
@@ -754,13 +772,17 @@ def read_snapshot(path, *, center=None, index_dir=None, engine="yt"):
         a BoxSize, yt's domain centre, or for h5py the middle of the gas's extent).
     index_dir : path-like, optional
         Where yt's particle index is cached (see :func:`index_filename`).
-    engine : {"yt", "h5py"}
-        Read the gas fields through yt's gizmo frontend (default), or straight from the
-        files with h5py (the same arrays in the same order, without yt's particle index,
-        read into preallocated float64 arrays and converted in place: several times
-        faster and at ~1x the memory of the arrays returned). The stars (PartType5) are
-        read with h5py by both engines (a few thousand rows), exactly as
-        :func:`read_stars` reads them.
+    engine : {"h5py", "yt"}
+        Read the gas fields straight from the files with h5py (default: into
+        preallocated float64 arrays, converted in place, at ~1x the memory of the arrays
+        returned), or through yt's gizmo frontend (the same arrays in the same order,
+        several times slower: yt builds its particle index and field registry per
+        snapshot). The stars (PartType5) are read with h5py by both engines (a few
+        thousand rows), exactly as :func:`read_stars` reads them.
+    gas_fields : iterable of str, optional
+        Which of :data:`OPTIONAL_GAS_FIELDS` to read (where the snapshot has them);
+        default all. Position, mass and density are always read; a field not asked
+        for is None in the returned gas.
 
     Returns
     -------
@@ -774,8 +796,8 @@ def read_snapshot(path, *, center=None, index_dir=None, engine="yt"):
         Naming the file and the problem: unreadable, not a GIZMO snapshot, a missing
         group or field, counts that disagree with the Header, non-finite coordinates.
     """
-    if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    check_engine(engine)
+    wanted = _check_gas_fields(gas_fields)
     path = Path(path)
     files = snapshot_files(path)
     layout = _validate_layout(files)
@@ -784,30 +806,32 @@ def read_snapshot(path, *, center=None, index_dir=None, engine="yt"):
     units = GizmoUnits.from_header(header, path=files[0])
     lu, mu, vu = units.length_pc, units.mass_msun, units.velocity_kms
     # (field, code unit, D-CAF unit)
-    gas_fields = {
+    fields = {
         "position": ("Coordinates", lu, "pc"),
-        "velocity": ("Velocities", vu, "km/s"),
         "mass": ("Masses", mu, "Msun"),
         "density": ("Density", units.density_msun_pc3, "Msun/pc**3"),
     }
-    if layout["has_smoothing_length"]:
-        gas_fields["smoothing_length"] = ("SmoothingLength", lu, "pc")
-    if layout["has_potential"]:
-        gas_fields["potential"] = ("Potential", vu**2, "km**2/s**2")
+    if "velocity" in wanted:
+        fields["velocity"] = ("Velocities", vu, "km/s")
+    if "smoothing_length" in wanted and layout["has_smoothing_length"]:
+        fields["smoothing_length"] = ("SmoothingLength", lu, "pc")
+    if "potential" in wanted and layout["has_potential"]:
+        fields["potential"] = ("Potential", vu**2, "km**2/s**2")
     yt_center = None
     if engine == "yt":
         ds, _ = load_yt(path, index_dir=index_dir)
-        fields = [("PartType0", name) for name, _, _ in gas_fields.values()]
-        raw = _read_fields_yt(ds, fields, path, files)
+        raw = _read_fields_yt(
+            ds, [("PartType0", name) for name, _, _ in fields.values()], path, files
+        )
         gas_arrays = {}
-        for key, (name, code_unit, target) in gas_fields.items():
+        for key, (name, code_unit, target) in fields.items():
             gas_arrays[key] = _to_inplace(raw.pop(("PartType0", name)), code_unit, target)
         yt_center = 0.5 * (ds.domain_left_edge + ds.domain_right_edge).to_value("pc")
         del raw, ds
     else:
         gas_arrays = {
             key: _read_column(files, "PartType0", name, scale=code_unit)
-            for key, (name, code_unit, _) in gas_fields.items()
+            for key, (name, code_unit, _) in fields.items()
         }
     gas = GasData(**gas_arrays)
     del gas_arrays
@@ -835,7 +859,7 @@ def read_snapshot(path, *, center=None, index_dir=None, engine="yt"):
         gas=gas,
         stars=stars,
         center=np.asarray(center, dtype=float).reshape(3),
-        meta=_meta(files, units, engine, header, layout, box),
+        meta={**_meta(files, units, engine, header, layout, box), "gas_fields": list(fields)},
     )
 
 

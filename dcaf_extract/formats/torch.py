@@ -1,4 +1,4 @@
-"""TORCH snapshots: FLASH 4 HDF5 plot/particle files or checkpoints, read through yt.
+"""TORCH snapshots: FLASH 4 HDF5 plot/particle files or checkpoints (h5py, or yt).
 
 A TORCH output is a FLASH plot file ``<base>_hdf5_plt_cnt_NNNN`` with its particle file
 ``<base>_hdf5_part_NNNN`` (or a checkpoint ``<base>_hdf5_chk_NNNN`` with the particles
@@ -10,8 +10,9 @@ counted once; :func:`read_snapshot` checks that the cell volumes it gets add up 
 domain volume. Position = cell centre, mass = ``dens`` x cell volume, density ``dens``,
 potential ``gpot`` (the gas self-gravity potential; ``bgpt``, the stars' potential on the
 grid, is returned in ``Snapshot.meta["bgpt"]`` when asked for), smoothing length = cell
-edge. ``engine="h5py"`` reads the same leaf cells straight from the leaf blocks
-(``node type`` 1) without yt, faster and with less memory (tests check it against yt).
+edge. ``engine="h5py"`` (the default) reads the same leaf cells straight from the leaf
+blocks (``node type`` 1), faster and with less memory; ``engine="yt"`` reads them
+through yt's FLASH frontend (the tests check the two against each other).
 
 Stars: FLASH particles with ``csgm == 0``; sinks (``csgm != 0``) go to ``Snapshot.sinks``.
 ``star_source="amuse"`` takes the stars from ``stars{NNNN}.amuse`` instead (AMUSE store
@@ -37,6 +38,7 @@ import numpy as np
 
 from ..amuse_store import read_stars as read_amuse_stars
 from ..snapshot import GasData, Snapshot, SnapshotError, StarData
+from . import DEFAULT_ENGINE, check_engine
 
 __all__ = [
     "CODE",
@@ -606,7 +608,7 @@ def read_stars(
     center=None,
     star_source="particles",
     allow_missing_particles=False,
-    engine="yt",
+    engine=DEFAULT_ENGINE,
     **_options,
 ):
     """Read only the stars, sinks, time and centre of a TORCH output (h5py, no grid data).
@@ -620,7 +622,7 @@ def read_stars(
     ----------
     path, center, star_source, allow_missing_particles
         As for :func:`read_snapshot`.
-    engine : {"yt", "h5py"}
+    engine : {"h5py", "yt"}
         Accepted for symmetry with :func:`read_snapshot`; recorded in ``meta``.
 
     Raises
@@ -628,8 +630,7 @@ def read_stars(
     SnapshotError
         As :func:`read_snapshot` for the names, headers and particle files.
     """
-    if engine not in ("yt", "h5py"):
-        raise ValueError(f"engine must be 'yt' or 'h5py', got {engine!r}")
+    check_engine(engine)
     path, is_plot, part_path = _locate(path, star_source, allow_missing_particles)
     _, chk_particles, precision = _validate(path, part_path)
     with _open(path) as f:
@@ -664,7 +665,7 @@ def read_snapshot(
     star_source="particles",
     allow_missing_particles=False,
     with_bgpt=False,
-    engine="yt",
+    engine=DEFAULT_ENGINE,
 ):
     """Read one TORCH output into D-CAF units.
 
@@ -680,9 +681,9 @@ def read_snapshot(
         Read a plot file without its particle file as holding no stars and sinks.
     with_bgpt : bool
         Also return the stellar potential on the grid, ``meta["bgpt"]`` ((km/s)^2).
-    engine : {"yt", "h5py"}
-        Read through yt's FLASH frontend (default), or straight from the leaf blocks
-        with h5py (faster, less memory; the same cells in block order, tested against yt).
+    engine : {"h5py", "yt"}
+        Read straight from the leaf blocks with h5py (default: faster, less memory), or
+        through yt's FLASH frontend (the same cells in block order, tested against h5py).
 
     Returns
     -------
@@ -695,8 +696,7 @@ def read_snapshot(
         Naming the file: missing/truncated/non-HDF5 files, a missing particle or AMUSE
         file, no ``dens``, NaN particle positions, leaf cells that do not tile the domain.
     """
-    if engine not in ("yt", "h5py"):
-        raise ValueError(f"engine must be 'yt' or 'h5py', got {engine!r}")
+    check_engine(engine)
     path, is_plot, part_path = _locate(path, star_source, allow_missing_particles)
     has_gpot, chk_particles, precision = _validate(path, part_path)
     if engine == "yt":

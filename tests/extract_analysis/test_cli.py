@@ -1,6 +1,10 @@
 """``dcaf-extract run`` user errors: one line naming the problem, exit status 1."""
 
+import functools
+
 from dcaf_extract.cli import main as cli_main
+from dcaf_extract.pipeline import ExtractOptions, run_extraction
+from dcaf_extract.series import SnapshotSeries
 
 
 def test_missing_directory(tmp_path, capsys):
@@ -38,3 +42,32 @@ def test_h5py_engine_gives_the_same_tables_as_yt(tmp_path):
             list(g_h5[key]) == list(g_yt[key])
             or max(abs(g_h5[key] - g_yt[key]) / abs(g_yt[key])) <= 1e-9
         )
+
+
+def test_extraction_reads_only_the_gas_fields_it_uses(tmp_path, monkeypatch):
+    """SPH snapshots: no gas velocities or smoothing lengths (unused: 32 bytes a particle)."""
+    from dcaf_extract.formats import starforge
+    from dcaf_extract.pipeline import gas_fields_needed
+
+    assert gas_fields_needed("auto", "starforge") == ("potential",)
+    assert gas_fields_needed("auto", "torch") == ("potential", "smoothing_length")
+    assert gas_fields_needed("spread", "starforge") == ("potential", "smoothing_length")
+    assert gas_fields_needed("points", "torch") == ("potential",)
+    snaps = tmp_path / "snaps"
+    args = ["synth", str(snaps), "--n-gas", "2000", "--n-snapshots", "5", "--M-star", "100"]
+    assert cli_main([*args, "--seed", "2"]) == 0
+    asked = []
+    real = starforge.read_snapshot
+
+    @functools.wraps(real)  # the series passes the options the signature accepts
+    def spy(path, **kw):
+        asked.append(kw.get("gas_fields"))
+        return real(path, **kw)
+
+    monkeypatch.setattr(starforge, "read_snapshot", spy)
+    assert cli_main(["run", str(snaps), "-o", str(tmp_path / "out"), "--quiet"]) == 0
+    assert len(asked) == 5 and set(asked) == {("potential",)}
+    asked.clear()
+    series = SnapshotSeries.open(snaps)
+    run_extraction(series, tmp_path / "spread", options=ExtractOptions(cell_mass="spread"))
+    assert len(asked) == 5 and set(asked) == {("potential", "smoothing_length")}

@@ -63,6 +63,6 @@ def multi(tmp_path_factory, gas_model, formation, times):
 
 
 @functools.cache
-def read_cached(path):
-    """Read a snapshot of the session series once (yt costs ~0.3 s per read)."""
-    return starforge.read_snapshot(path)
+def read_cached(path, engine=starforge.DEFAULT_ENGINE):
+    """Read a snapshot of the session series once per engine (yt costs ~0.7 s a read)."""
+    return starforge.read_snapshot(path, engine=engine)

@@ -46,7 +46,7 @@ def test_starforge_read_stars_equals_full_read(layout, request, times):
     series = request.getfixturevalue(layout)
     s = SnapshotSeries.open(series.directory)
     for i in range(len(times)):
-        full = read_cached(series.paths[i])  # yt engine
+        full = read_cached(series.paths[i], engine="yt")
         _assert_same_stars(s.read_stars(i), full)
         _assert_same_stars(starforge.read_stars(series.paths[i], engine="h5py"), full)
     # before the first star: no PartType5 group, zero stars

@@ -252,7 +252,7 @@ def test_index_file_placement(tmp_path, multi, monkeypatch):
     beside = starforge.index_filename(path)
     assert beside.parent == starforge.snapshot_files(path)[0].parent
     idx = tmp_path / "idx"
-    snap = starforge.read_snapshot(path, index_dir=idx)
+    snap = starforge.read_snapshot(path, index_dir=idx, engine="yt")
     assert snap.gas.n == N_GAS
     written = list(idx.glob("*.ewah"))
     assert len(written) == 1 and written[0].name.startswith("snapshot_001.0.hdf5.")
@@ -294,7 +294,7 @@ def test_large_ids_and_block_writing(tmp_path, gas_model):
 def test_h5py_engine_equals_yt(layout, request):
     series = request.getfixturevalue(layout)
     path = series.paths[4]
-    a = read_cached(path)
+    a = read_cached(path, engine="yt")
     b = starforge.read_snapshot(path, engine="h5py")
     assert b.meta["engine"] == "h5py" and a.meta["engine"] == "yt"
     assert b.time == a.time
@@ -309,12 +309,44 @@ def test_h5py_engine_equals_yt(layout, request):
         starforge.read_snapshot(path, engine="pandas")
 
 
-def test_old_gizmo_without_version_reads_the_same(tmp_path):
-    """Pre-2021 GIZMO files lack GIZMO_version: yt's Gadget frontend, same result."""
+def test_default_engine_is_h5py_and_writes_no_index(multi):
+    """The default reader leaves the user's directory alone (no yt .ewah files)."""
+    path = multi.paths[2]
+    before = set(starforge.snapshot_files(path)[0].parent.iterdir())
+    snap = starforge.read_snapshot(path)
+    assert snap.meta["engine"] == "h5py" == starforge.DEFAULT_ENGINE
+    assert set(starforge.snapshot_files(path)[0].parent.iterdir()) == before
+
+
+@pytest.mark.parametrize("engine", ["h5py", "yt"])
+def test_gas_fields_reads_only_what_is_asked(single, engine):
+    path = single.paths[3]
+    full = read_cached(path, engine=engine)
+    lean = starforge.read_snapshot(path, engine=engine, gas_fields=("potential",))
+    assert lean.gas.velocity is None and lean.gas.smoothing_length is None
+    assert lean.meta["gas_fields"] == ["position", "mass", "density", "potential"]
+    assert full.meta["gas_fields"] == [
+        "position",
+        "mass",
+        "density",
+        "velocity",
+        "smoothing_length",
+        "potential",
+    ]
+    for name in ("position", "mass", "density", "potential"):
+        np.testing.assert_array_equal(getattr(lean.gas, name), getattr(full.gas, name))
+    np.testing.assert_array_equal(lean.stars.position, full.stars.position)
+    with pytest.raises(ValueError, match=r"gas_fields: unknown field.*temperature"):
+        starforge.read_snapshot(path, gas_fields=("temperature",))
+
+
+@pytest.mark.parametrize("engine", ["h5py", "yt"])
+def test_old_gizmo_without_version_reads_the_same(tmp_path, engine):
+    """Pre-2021 GIZMO files lack GIZMO_version (yt takes them for Gadget): same result."""
     files, gas, stars = _one(tmp_path, double=True)
     with h5py.File(files[0], "r+") as f:
         del f["Header"].attrs["GIZMO_version"]
-    snap = starforge.read_snapshot(files[0])
+    snap = starforge.read_snapshot(files[0], engine=engine)
     np.testing.assert_allclose(snap.gas.position, gas.position, rtol=1e-13)
     np.testing.assert_allclose(snap.gas.potential, gas.potential, rtol=1e-13)
     np.testing.assert_allclose(snap.stars.mass, stars.mass, rtol=1e-13)

@@ -93,8 +93,9 @@ def test_gas_mass_is_the_leaf_sum_not_the_all_block_sum(written):
     assert snap.gas.volume.sum() == pytest.approx(BOX**3, rel=1e-6)
 
 
-def test_parent_values_are_ignored(written, tmp_path):
-    """Corrupt every parent block: the leaf-cell answer must not move."""
+@pytest.mark.parametrize("engine", ["h5py", "yt"])
+def test_parent_values_are_ignored(written, tmp_path, engine):
+    """Corrupt every parent block: the leaf-cell answer must not move (either engine)."""
     src = written["paths"][0]
     for p in written["paths"][:2]:
         (tmp_path / p.name).write_bytes(p.read_bytes())
@@ -103,7 +104,8 @@ def test_parent_values_are_ignored(written, tmp_path):
         parents = np.flatnonzero(f["node type"][:] != 1)
         for n in parents:
             f["dens"][n] = 1.0e10 * f["dens"][n]
-    snap = tf.read_snapshot(path)
+    snap = tf.read_snapshot(path, engine=engine)
+    assert snap.meta["engine"] == engine
     assert snap.gas.mass.sum() == pytest.approx(written["snap"].gas.mass.sum(), rel=1e-12)
 
 
@@ -381,7 +383,7 @@ def test_h5py_engine_gives_the_same_cells_as_yt(written, tmp_path, kind):
             stellar_potential=True,
             **GRID,
         )[0]
-    a = tf.read_snapshot(path, with_bgpt=True)
+    a = tf.read_snapshot(path, engine="yt", with_bgpt=True)
     b = tf.read_snapshot(path, engine="h5py", with_bgpt=True)
     assert b.meta["engine"] == "h5py" and a.meta["engine"] == "yt"
     ia = np.lexsort(a.gas.position.T)
