@@ -3,7 +3,8 @@
 Layouts: a single file (``snapshot_NNN.hdf5``; any name works) or a multi-file
 snapshot, a directory ``snapdir_NNN`` of ``snapshot_NNN.K.hdf5`` (K = 0 ..
 ``NumFilesPerSnapshot`` - 1). Gas is ``PartType0`` (Coordinates, Velocities, Masses,
-Density, SmoothingLength, and Potential where the run wrote it); stars are ``PartType5``
+Density, SmoothingLength, and Potential where the run wrote it; without a Masses block,
+every gas particle weighs the Header's ``MassTable[0]``); stars are ``PartType5``
 (ParticleIDs, Coordinates, Velocities, ``BH_Mass`` where present else ``Masses``, and the
 formation time ``ProtoStellarAge``, else ``StellarFormationTime``, a time in code units
 despite its name). A snapshot before the first star has no ``PartType5`` group.
@@ -75,7 +76,7 @@ _HDF5_EXTENSIONS = (".hdf5", ".h5", ".hdf")
 _SKIP_SUFFIXES = (".ewah", ".kdtree", ".tmp")
 _REQUIRED_HEADER = ("Time", "NumPart_ThisFile", "NumPart_Total", "NumFilesPerSnapshot")
 _VETO_GROUPS = ("FOF", "Group", "Subhalo", "Config", "Constants")
-_GAS_FIELDS = ("Coordinates", "Velocities", "Masses", "Density")
+_GAS_FIELDS = ("Coordinates", "Velocities", "Density")
 _STAR_FIELDS = ("ParticleIDs", "Coordinates", "Velocities")
 _MULTI_RE = re.compile(r"^(?P<prefix>[^.]+)\.(?P<k>\d+)\.hdf5$")
 
@@ -411,7 +412,9 @@ def read_summary(path, *, block=1 << 22):
     m_gas = m_star = 0.0
     for f_path in files:
         with _open(f_path) as f:
-            if "PartType0" in f:
+            if "PartType0" in f and layout["gas_mass_table"] is not None:
+                m_gas += layout["gas_mass_table"] * f["PartType0/Coordinates"].shape[0]
+            elif "PartType0" in f:
                 d = f["PartType0/Masses"]
                 m_gas += sum(
                     float(np.sum(d[i : i + block], dtype=np.float64))
@@ -464,6 +467,8 @@ def _validate_layout(files):
     star_mass_field = None
     star_time_field = None
     has_potential = has_hsml = True
+    var_mass = []  # per file with gas: does it hold a PartType0/Masses block?
+    mass_table = []  # MassTable[0] of the files without one
     for path in files:
         with _open(path) as f:
             problem, _ = _header_problem(f)
@@ -486,7 +491,22 @@ def _validate_layout(files):
                     if name not in g:
                         raise SnapshotError(f"{path}: {group}/{name} missing")
                 if ptype == 0:
-                    fields = (*required, "Masses")
+                    fields = required
+                    if "Masses" in g:
+                        fields = (*required, "Masses")
+                        var_mass.append(True)
+                    else:
+                        # GADGET convention: a type whose particles all weigh the same
+                        # may have no Masses block and its mass in Header MassTable
+                        table = np.ravel(f["Header"].attrs.get("MassTable", np.zeros(6)))
+                        m = float(table[0]) if table.size == 6 else 0.0
+                        if not (np.isfinite(m) and m > 0):
+                            raise SnapshotError(
+                                f"{path}: PartType0/Masses missing and Header MassTable[0] "
+                                f"is {m:g} (no gas masses)"
+                            )
+                        mass_table.append(m)
+                        var_mass.append(False)
                 else:
                     mass = "BH_Mass" if "BH_Mass" in g else "Masses"
                     if mass not in g:
@@ -511,7 +531,14 @@ def _validate_layout(files):
             n_star += int(this[5])
     if n_gas == 0:
         raise SnapshotError(f"{files[0]}: snapshot has no gas (PartType0) particles")
+    if any(var_mass) and not all(var_mass):
+        raise SnapshotError(
+            f"{files[0]}: some files of this snapshot have PartType0/Masses and some do not"
+        )
+    if mass_table and max(mass_table) != min(mass_table):
+        raise SnapshotError(f"{files[0]}: the files' Header MassTable[0] differ")
     return {
+        "gas_mass_table": mass_table[0] if mass_table else None,
         "n_gas": n_gas,
         "n_star": n_star,
         "star_mass_field": star_mass_field,
@@ -832,7 +859,10 @@ def read_snapshot(path, *, center=None, index_dir=None, engine=DEFAULT_ENGINE, g
         gas_arrays = {
             key: _read_column(files, "PartType0", name, scale=code_unit)
             for key, (name, code_unit, _) in fields.items()
+            if not (key == "mass" and layout["gas_mass_table"] is not None)
         }
+        if layout["gas_mass_table"] is not None:
+            gas_arrays["mass"] = np.full(layout["n_gas"], layout["gas_mass_table"] * mu)
     gas = GasData(**gas_arrays)
     del gas_arrays
     if gas.n != layout["n_gas"]:

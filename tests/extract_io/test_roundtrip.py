@@ -341,6 +341,34 @@ def test_gas_fields_reads_only_what_is_asked(single, engine):
 
 
 @pytest.mark.parametrize("engine", ["h5py", "yt"])
+def test_gas_mass_from_the_header_mass_table(tmp_path, engine):
+    """GADGET convention: equal-mass gas may have no Masses block, only MassTable[0]."""
+    units = {"UnitLength_In_CGS": 3.085678e18, "UnitMass_In_CGS": 2 * 1.989e33}
+    files, gas, _ = _one(tmp_path, units={**starforge.STARFORGE_UNITS, **units})
+    with h5py.File(files[0], "r+") as f:
+        del f["PartType0/Masses"]
+        table = f["Header"].attrs["MassTable"].copy()
+        table[0] = 0.25  # code units: 0.5 Msun here
+        f["Header"].attrs["MassTable"] = table
+    snap = starforge.read_snapshot(files[0], engine=engine)
+    mass_msun = 0.25 * starforge.GizmoUnits.from_header(starforge.read_header(files[0])).mass_msun
+    assert mass_msun == pytest.approx(0.5, rel=1e-3)
+    np.testing.assert_array_equal(snap.gas.mass, np.full(len(gas.mass), mass_msun))
+    np.testing.assert_allclose(snap.gas.density, gas.density, rtol=F32)
+    summary = starforge.read_summary(files[0])
+    assert summary["gas_mass_msun"] == pytest.approx(len(gas.mass) * mass_msun, rel=1e-12)
+
+
+def test_no_masses_and_no_mass_table_is_named(tmp_path):
+    files, _, _ = _one(tmp_path)
+    with h5py.File(files[0], "r+") as f:
+        del f["PartType0/Masses"]
+        f["Header"].attrs["MassTable"] = np.zeros(6)
+    with pytest.raises(starforge.SnapshotError, match=r"snapshot_007.*Masses missing.*MassTable"):
+        starforge.read_snapshot(files[0])
+
+
+@pytest.mark.parametrize("engine", ["h5py", "yt"])
 def test_old_gizmo_without_version_reads_the_same(tmp_path, engine):
     """Pre-2021 GIZMO files lack GIZMO_version (yt takes them for Gadget): same result."""
     files, gas, stars = _one(tmp_path, double=True)
