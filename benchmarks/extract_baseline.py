@@ -11,7 +11,8 @@ particles, times, side by side in one process:
    percentile statistics, star records): the fastest straightforward script;
 3. ``extract``: ``dcaf_extract.pipeline.run_extraction`` on the same series (fresh
    cache, given region radius so every snapshot is read once), split into the reader
-   (``series[i]``, through yt) and the analysis (``analyse_gas`` + ``star_records``).
+   (``series.read(i, gas_fields=...)``: the fields the extraction reads) and the
+   analysis (``analyse_gas`` + ``star_records``).
 
 Two series over the same time span (n and 2n snapshots) give the cost per added
 snapshot, so start-up cancels. ``--engines yt h5py`` times the reader and the whole
@@ -21,7 +22,7 @@ which adds the stars-only pass). ``--workers 1 2`` instead times the whole run (
 region) of one series of ``--n-snapshots`` with each worker count. Usage::
 
     .venv/bin/python benchmarks/extract_baseline.py --n-gas 200000 --n-snapshots 10 \
-        --engines yt h5py [--default-region] [--memory]
+        --engines yt h5py [--default-region] [--memory] [--repeat 3]
     .venv/bin/python benchmarks/extract_baseline.py --n-gas 20000 --n-snapshots 50 \
         --workers 1 2 --engines h5py
 """
@@ -38,7 +39,13 @@ import h5py
 import numpy as np
 
 from dcaf_extract.gasmodel import TwoPhaseGasModel
-from dcaf_extract.pipeline import ExtractOptions, analyse_gas, run_extraction, star_records
+from dcaf_extract.pipeline import (
+    ExtractOptions,
+    analyse_gas,
+    gas_fields_needed,
+    run_extraction,
+    star_records,
+)
 from dcaf_extract.retention import DEFAULT_FRACTIONS
 from dcaf_extract.series import SnapshotSeries
 from dcaf_extract.shells import equal_volume_edges
@@ -114,7 +121,7 @@ def time_series(directory, radii, engines=("yt",), *, default_region=False):
             t0 = time.perf_counter()
             series.read_stars(i)
             t1 = time.perf_counter()
-            snap = series[i]
+            snap = series.read(i, gas_fields=gas_fields_needed("auto", series.code))
             t2 = time.perf_counter()
             analyse_gas(
                 snap,
@@ -234,6 +241,9 @@ def main():
     ap.add_argument("--n-gas", type=int, default=200_000)
     ap.add_argument("--n-snapshots", type=int, default=10, help="the short series (n and 2n)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument(
+        "--repeat", type=int, default=1, help="passes per series; each stage's minimum is kept"
+    )
     ap.add_argument("--engines", nargs="+", default=["yt"], choices=("yt", "h5py"))
     ap.add_argument(
         "--default-region",
@@ -288,7 +298,12 @@ def main():
                 n_gas=args.n_gas,
             )
             warm(d, args.engines)
-            rows[n] = time_series(d, radii, args.engines, default_region=args.default_region)
+            # the minimum over repeats of each stage's total: the least disturbed pass
+            runs = [
+                time_series(d, radii, args.engines, default_region=args.default_region)
+                for _ in range(args.repeat)
+            ]
+            rows[n] = {k: min(r[k] for r in runs) for k in runs[0]}
             if args.memory and n == args.n_snapshots:
                 mem = peak_memory(d, n - 1)
             shutil.rmtree(d, ignore_errors=True)

@@ -13,13 +13,19 @@ cells by default), then reads it in a fresh process per engine and reports
   (``unyt``, and for yt ``yt``) and one header read, and its ratio to the field bytes;
   the floor is the output itself (float64 arrays from float32 fields: ~1.5x).
 
+``--what`` says what is measured: ``read-all`` (every gas field the snapshot has),
+``read`` (default: the fields the extraction reads, ``gas_fields_needed``: for STARFORGE
+PartType0 Coordinates, Masses, Density, Potential) or ``extract`` (that read plus the
+per-snapshot analysis of the gas pass, ``gas_arrays`` + ``analyse_gas_arrays``, as a
+worker runs it); ``field bytes`` then count only the fields read.
+
 A first, untimed yt read builds yt's particle index file beside the snapshot, so that
 no measured read pays for it. ``--src DIR`` reads with the ``dcaf_extract`` package found
 in DIR instead (e.g. an earlier commit unpacked with ``git archive REV dcaf_extract |
 tar -x -C DIR``), to compare before and after in one run. Usage::
 
     .venv/bin/python benchmarks/extract_memory.py --n-gas 1000000 [--code torch] \
-        [--engines yt h5py] [--src /tmp/before]
+        [--engines yt h5py] [--what read-all|read|extract] [--src /tmp/before]
 """
 
 import argparse
@@ -51,11 +57,20 @@ def _hwm():
     return _status("VmHWM")
 
 
-def _field_bytes(code, path):
+#: STARFORGE gas fields on disk by the reader's names
+_ON_DISK = {
+    "velocity": "Velocities",
+    "smoothing_length": "SmoothingLength",
+    "potential": "Potential",
+}
+
+
+def _field_bytes(code, path, gas_fields=None):
     import h5py
 
     if code == "starforge":
-        gas = ("Coordinates", "Velocities", "Masses", "Density", "SmoothingLength", "Potential")
+        optional = _ON_DISK.values() if gas_fields is None else [_ON_DISK[k] for k in gas_fields]
+        gas = ("Coordinates", "Masses", "Density", *optional)
         star = ("ParticleIDs", "Coordinates", "Velocities", "ProtoStellarAge")
         total = 0
         with h5py.File(path, "r") as f:
@@ -89,32 +104,61 @@ def _output_bytes(snap):
     return total
 
 
-def child(code, path, engine):
-    """Read once in this (fresh) process; print one JSON line."""
+def _analysis_context():
+    """Fixed radii, shells and onset of the synthetic cloud (R_pl0 1.5 pc, region 6 pc)."""
+    from dcaf_extract import plummer
+    from dcaf_extract.shells import equal_volume_edges
+
+    radii = np.array([0.5, 0.8, 1.2, 1.9, 2.9, 4.2])
+    return {
+        "radii": radii,
+        "r_cal": 1.9,
+        "edges": equal_volume_edges(6.0, 32),
+        "r_pl0": 1.5,
+        "enclosed_t0": 4000.0 * plummer.enclosed_fraction(radii, 1.5),
+    }
+
+
+def child(code, path, engine, what):
+    """Read (and analyse) once in this (fresh) process; print one JSON line."""
     if code == "starforge":
         from dcaf_extract.formats.starforge import read_snapshot, read_time_myr
     else:
         from dcaf_extract.formats.torch import read_snapshot, read_time_myr
     import unyt  # noqa: F401  (imports are not the reader's memory: units, and yt)
 
+    kwargs = {"engine": engine}
+    gas_fields = None
+    if what != "read-all":
+        from dcaf_extract.pipeline import analyse_gas_arrays, gas_arrays, gas_fields_needed
+
+        gas_fields = gas_fields_needed("auto", code)
+        if code == "starforge":
+            kwargs["gas_fields"] = gas_fields
+        context = _analysis_context()
     if engine == "yt":
         import yt  # noqa: F401
-    fb = _field_bytes(code, path)
+    fb = _field_bytes(code, path, gas_fields)
     read_time_myr(path)  # header only: the unit machinery's lazy imports happen here
     base = _rss()
     t = time.perf_counter()
-    snap = read_snapshot(path, engine=engine)
+    snap = read_snapshot(path, **kwargs)
+    n, out_bytes = snap.gas.n, _output_bytes(snap)
+    if what == "extract":
+        arrays = gas_arrays(snap, snap.center)
+        del snap  # as the gas pass does: the positions are not needed past the radii
+        analyse_gas_arrays(arrays, **context)
     wall = time.perf_counter() - t
     peak = _hwm()
     print(
         json.dumps(
             {
                 "field_bytes": fb,
-                "output_bytes": _output_bytes(snap),
+                "output_bytes": out_bytes,
                 "base": base,
                 "peak_growth": peak - base,
                 "wall": wall,
-                "n": snap.gas.n,
+                "n": n,
             }
         )
     )
@@ -172,16 +216,19 @@ def main():
     ap.add_argument("--n-gas", type=int, default=1_000_000, help="STARFORGE gas particles")
     ap.add_argument("--cells-per-scale", type=float, default=18.0, help="TORCH resolution")
     ap.add_argument("--engines", nargs="+", default=["yt", "h5py"])
+    ap.add_argument("--what", choices=("read-all", "read", "extract"), default="read")
     ap.add_argument("--src", action="append", default=[], help="other dcaf_extract trees")
-    ap.add_argument("--child", nargs=3, metavar=("CODE", "PATH", "ENGINE"), help=argparse.SUPPRESS)
+    ap.add_argument(
+        "--child", nargs=4, metavar=("CODE", "PATH", "ENGINE", "WHAT"), help=argparse.SUPPRESS
+    )
     args = ap.parse_args()
     if args.child:
-        child(args.child[0], Path(args.child[1]), args.child[2])
+        child(args.child[0], Path(args.child[1]), args.child[2], args.child[3])
         return
     here = str(Path(__file__).resolve().parent.parent)
     with tempfile.TemporaryDirectory(prefix="dcaf-mem-") as tmp:
         path = write_snapshot(args.code, Path(tmp) / "run", args.n_gas, args.cells_per_scale)
-        print(f"{args.code} snapshot {path}")
+        print(f"{args.code} snapshot {path}, measuring: {args.what}")
         print(
             "| tree | engine | elements | field bytes (MiB) | output (MiB) | peak growth (MiB) "
             "| peak / field bytes | read (s) |"
@@ -189,7 +236,7 @@ def main():
         print("|---|---|---|---|---|---|---|---|")
         if "yt" in args.engines:  # build yt's index file once, so no variant pays for it
             subprocess.run(
-                [sys.executable, __file__, "--child", args.code, str(path), "yt"],
+                [sys.executable, __file__, "--child", args.code, str(path), "yt", "read-all"],
                 env=dict(os.environ, PYTHONPATH=here),
                 capture_output=True,
                 check=True,
@@ -199,7 +246,7 @@ def main():
             env = dict(os.environ, PYTHONPATH=src)
             for engine in args.engines:
                 out = subprocess.run(
-                    [sys.executable, __file__, "--child", args.code, str(path), engine],
+                    [sys.executable, __file__, "--child", args.code, str(path), engine, args.what],
                     env=env,
                     capture_output=True,
                     text=True,

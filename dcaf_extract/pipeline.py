@@ -509,6 +509,8 @@ def _gas_task(series, i, cache_dir, key, center, context, snapshot=None, spill=N
         arrays = gas_arrays(snap, c, cell_mass=context["cell_mass"])
         stars = star_records(snap, c)
         stars["center"] = c
+        # the positions (24 bytes an element) are not needed past the radii
+        del snap, snapshot
     ctx = {k: v for k, v in context.items() if k != "cell_mass"}
     res = _prefixed(analyse_gas_arrays(arrays, **ctx), "gas_")
     res.update(

@@ -44,8 +44,10 @@ def test_parameters_recovered(runs, layout):
     g = tables.read_gas_table(out)
     truth = GAS.scale_radius(TIMES[1:])
     np.testing.assert_allclose(g["t"], TIMES[1:] - T0, atol=1e-9)
-    ok = truth < 3 * GAS.R_pl0  # beyond, R_pl and S are degenerate (gasfit docstring)
-    np.testing.assert_allclose(g["R_pl"][ok], truth[ok], rtol=0.02)
+    # every snapshot: the series ends at R_pl = 2.9 R_pl0, before the regime where every
+    # retention shell lies deep inside R_pl and R_pl, S become degenerate (gasfit)
+    assert truth.max() < 3 * GAS.R_pl0
+    np.testing.assert_allclose(g["R_pl"], truth, rtol=0.02)
     assert b["R_pl0"] == pytest.approx(GAS.R_pl0, rel=0.02)
     assert b["M0"] == pytest.approx(GAS.M0, rel=0.02)
     assert b["F_ret_max"] == pytest.approx(GAS.F_ret_max, rel=0.03)
