@@ -688,6 +688,10 @@ def _read_stars_h5py(path, files, layout, units):
         else np.full(len(ids), np.nan),
     )
     _check_finite(path, "PartType5/Coordinates", stars.position)
+    _check_finite(path, "PartType5/Velocities", stars.velocity)
+    _check_finite(path, f"PartType5/{layout['star_mass_field']}", stars.mass)
+    if t_field:
+        _check_finite(path, f"PartType5/{t_field}", stars.formation_time)
     return stars
 
 
@@ -867,8 +871,8 @@ def read_snapshot(path, *, center=None, index_dir=None, engine=DEFAULT_ENGINE, g
     del gas_arrays
     if gas.n != layout["n_gas"]:
         _diagnose(files)
-    _check_finite(path, "PartType0/Coordinates", gas.position)
-    _check_finite(path, "PartType0/Masses", gas.mass)
+    for key, (name, _, _) in fields.items():
+        _check_finite(path, f"PartType0/{name}", getattr(gas, key))
     stars = _read_stars_h5py(path, files, layout, units)
     if gas.n != layout["n_gas"] or stars.n != layout["n_star"]:
         _diagnose(files)

@@ -279,6 +279,9 @@ def _particles(fields, path):
     if not np.all(np.isfinite(pos)):
         raise SnapshotError(f"{path}: NaN or infinite particle positions")
     vel = np.column_stack([fields[f"vel{a}"] for a in "xyz"]) / KMS_CMS
+    for name, values in (("velocities", vel), ("masses", fields["mass"])):
+        if not np.all(np.isfinite(values)):
+            raise SnapshotError(f"{path}: NaN or infinite particle {name}")
     tags = fields["tag"]
     if not np.all(np.isfinite(tags)) or np.any(tags != np.round(tags)):
         raise SnapshotError(f"{path}: particle tags are not integer-valued")
@@ -722,8 +725,9 @@ def read_snapshot(
         raise SnapshotError(
             f"{path}: leaf cells cover {total / domain:.6g} of the domain (a broken block tree)"
         )
-    if not np.all(np.isfinite(dens_cgs)):
-        raise SnapshotError(f"{path}: 'dens' holds NaN or infinite values")
+    for name, values in (("dens", dens_cgs), ("gpot", gpot)):
+        if values is not None and not np.all(np.isfinite(values)):
+            raise SnapshotError(f"{path}: '{name}' holds NaN or infinite values")
     # in place: mass = dens * vol / Msun (in the cell-volume buffer), density in Msun/pc^3
     mass = vol_cm3
     mass *= dens_cgs

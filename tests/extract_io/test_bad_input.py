@@ -103,6 +103,32 @@ def test_nan_coordinates(snapdir, group, engine):
         starforge.read_snapshot(p, engine=engine)
 
 
+@pytest.mark.parametrize("engine", ["h5py", "yt"])
+@pytest.mark.parametrize(
+    "field",
+    ["PartType0/Density", "PartType0/Potential", "PartType5/BH_Mass", "PartType5/Velocities"],
+)
+def test_nan_in_any_field_read_is_named(snapdir, field, engine):
+    """A NaN anywhere the analysis looks fails the read (it would poison the percentiles)."""
+    p = snapdir / "snapshot_002.hdf5"
+    with h5py.File(p, "r+") as f:
+        values = f[field][...]
+        values.flat[4] = np.nan
+        f[field][...] = values
+    with pytest.raises(SnapshotError, match=rf"snapshot_002\.hdf5: 1 entries of {field} are NaN"):
+        starforge.read_snapshot(p, engine=engine)
+
+
+def test_nan_gas_velocity_only_matters_when_read(snapdir):
+    p = snapdir / "snapshot_002.hdf5"
+    with h5py.File(p, "r+") as f:
+        f["PartType0/Velocities"][2, 0] = np.inf
+    snap = starforge.read_snapshot(p, gas_fields=("potential",))  # what the extraction reads
+    assert snap.gas.velocity is None and np.all(np.isfinite(snap.gas.density))
+    with pytest.raises(SnapshotError, match="PartType0/Velocities are NaN or infinite"):
+        starforge.read_snapshot(p)
+
+
 def test_two_snapshots_at_the_same_time(snapdir):
     shutil.copy(snapdir / "snapshot_001.hdf5", snapdir / "copy_of_one.hdf5")
     with pytest.raises(

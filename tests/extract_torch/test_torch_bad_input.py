@@ -125,6 +125,29 @@ def test_nan_particle_positions(one, engine):
         tf.read_snapshot(one[0], engine=engine)
 
 
+@pytest.mark.parametrize("engine", ["yt", "h5py"])
+@pytest.mark.parametrize("field", ["dens", "gpot"])
+def test_nan_in_a_leaf_cell(one, engine, field):
+    with h5py.File(one[0], "r+") as f:
+        leaf = int(np.flatnonzero(f["node type"][:] == 1)[0])
+        block = f[field][leaf]
+        block[1, 2, 3] = np.nan
+        f[field][leaf] = block
+    with pytest.raises(SnapshotError, match=rf"torch_hdf5_plt_cnt_0001: '{field}' holds NaN"):
+        tf.read_snapshot(one[0], engine=engine)
+
+
+@pytest.mark.parametrize("column", ["velz", "mass"])
+def test_nan_particle_velocity_or_mass(one, column):
+    with h5py.File(one[1], "r+") as f:
+        names = [n[0].decode().strip() for n in f["particle names"][:]]
+        table = f["tracer particles"][:]
+        table[1, names.index(column)] = np.nan
+        f["tracer particles"][...] = table
+    with pytest.raises(SnapshotError, match=r"torch_hdf5_part_0001: NaN or infinite particle"):
+        tf.read_snapshot(one[0])
+
+
 def test_particle_file_at_another_time(one, tmp_path):
     other = _write(tmp_path / "other", 1, time_myr=5.0)
     one[1].write_bytes(other[1].read_bytes())
