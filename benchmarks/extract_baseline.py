@@ -70,32 +70,42 @@ def bare_read(path):
 
 
 def plain_work(path, radii, edges):
-    """The per-snapshot work in plain numpy (code units = pc, Msun for the synthetic files)."""
+    """The per-snapshot work in plain numpy (code units = pc, Msun for the synthetic files).
+
+    The fastest way we know, written straight: enclosed masses by each particle's place
+    among the fixed radii (searchsorted + bincount, no sort of the particles), shells by
+    an int16 shell index, one stable (radix) argsort of it, and a sort inside each shell
+    for the percentiles.
+    """
     d = bare_read(path)
     c = np.full(3, 0.5 * float(d["box"]))
     x = d["Coordinates"].astype(float) - c
     r = np.sqrt(np.einsum("ij,ij->i", x, x))
+    del x
     m = d["Masses"].astype(float)
-    order = np.argsort(r)
-    rs = r[order]
-    cum = np.concatenate(([0.0], np.cumsum(m[order])))
-    enclosed = cum[np.searchsorted(rs, radii, side="right")]
+    place = np.searchsorted(radii, r, side="left")
+    enclosed = np.cumsum(np.bincount(place, weights=m, minlength=len(radii) + 1))[:-1]
+    n_sh = len(edges) - 1
     k = np.searchsorted(edges, r, side="right") - 1
-    inside = (k >= 0) & (k < len(edges) - 1)
+    k[(k < 0) | (k >= n_sh)] = n_sh
+    k = k.astype(np.int16)
+    count = np.bincount(k, minlength=n_sh + 1)[:n_sh]
+    shell_mass = np.bincount(k, weights=m, minlength=n_sh + 1)[:n_sh]
+    order = np.argsort(k, kind="stable")
+    bounds = np.concatenate(([0], np.cumsum(count)))
+    q = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
     stats = []
-    kk = k[inside]
-    count = np.bincount(kk, minlength=len(edges) - 1)
-    start = np.concatenate(([0], np.cumsum(count)[:-1]))
-    q = np.array([0.0, 0.25, 0.5, 0.75, 1.0])[:, None]
-    pos = start + q * np.maximum(count - 1, 0)
-    lo = np.floor(pos).astype(np.int64)
-    hi = np.minimum(lo + 1, start + np.maximum(count - 1, 0))
     for values in (d["Density"], d["Potential"]):
-        vv = values[inside].astype(float)
-        vs = vv[np.lexsort((vv, kk))]
-        lo_c, hi_c = np.clip(lo, 0, len(vs) - 1), np.clip(hi, 0, len(vs) - 1)
-        stats.append(vs[lo_c] + (vs[hi_c] - vs[lo_c]) * (pos - lo))
-    shell_mass = np.bincount(k[inside], weights=m[inside], minlength=len(edges) - 1)
+        v = values.astype(float)
+        mean = np.bincount(k, weights=m * v, minlength=n_sh + 1)[:n_sh] / shell_mass
+        p = np.full((len(q), n_sh), np.nan)
+        for j in np.nonzero(count)[0]:
+            block = np.sort(v[order[bounds[j] : bounds[j + 1]]])
+            pos = q * (len(block) - 1)
+            lo = np.floor(pos).astype(np.int64)
+            hi = np.minimum(lo + 1, len(block) - 1)
+            p[:, j] = block[lo] + (block[hi] - block[lo]) * (pos - lo)
+        stats.append((mean, p))
     stars = None
     if "s_ParticleIDs" in d:
         stars = (d["s_ParticleIDs"], d["s_Coordinates"] - c, d["s_Velocities"], d["s_mass"])

@@ -324,7 +324,11 @@ def analyse_gas_arrays(
             out["R_pl"], out["S"] = np.float64(r_pl), np.float64(s)
             # shell means of the Plummer potential per unit mass (same elements and
             # weights), so the series step compares M0 S u + C with the measured potential
-            values["unit_potential"] = -G / np.sqrt(r * r + r_pl * r_pl)
+            u = r * r  # -G / sqrt(r^2 + R_pl^2), in one full-size array
+            u += r_pl * r_pl
+            np.sqrt(u, out=u)
+            np.divide(-G, u, out=u)
+            values["unit_potential"] = u
         else:  # no gas left in any shell: no Plummer to fit
             out["R_pl"], out["S"] = np.float64(np.nan), np.float64(0.0)
             out["unit_potential_mean"] = np.full(len(edges) - 1, np.nan)

@@ -21,10 +21,18 @@ __all__ = [
 DEFAULT_FRACTIONS = (0.05, 0.1, 0.25, 0.5, 0.75, 0.9)
 
 
-def radii_about(position, center):
-    """Distances (pc) of ``position`` (n, 3) from ``center`` (3,)."""
-    d = np.asarray(position, dtype=float) - np.asarray(center, dtype=float)[None, :]
-    return np.sqrt(np.einsum("ij,ij->i", d, d))
+def radii_about(position, center, *, block=1 << 20):
+    """Distances (pc) of ``position`` (n, 3) from ``center`` (3,).
+
+    Computed ``block`` rows at a time: the only full-size array made is the result.
+    """
+    position = np.asarray(position, dtype=float).reshape(-1, 3)
+    c = np.asarray(center, dtype=float).reshape(1, 3)
+    out = np.empty(len(position))
+    for i in range(0, len(position), block):
+        d = position[i : i + block] - c
+        out[i : i + block] = np.sqrt(np.einsum("ij,ij->i", d, d))
+    return out
 
 
 def cell_cumulative(r, mass, cell_size):
@@ -56,11 +64,13 @@ def cell_cumulative(r, mass, cell_size):
     return x, m_at
 
 
-def enclosed_mass(r, mass, radii, *, cell_size=None):
+def enclosed_mass(r, mass, radii, *, cell_size=None, block=1 << 20):
     """Mass (Msun) of the elements with radius <= each of ``radii``.
 
-    One sort, one cumulative sum, one ``searchsorted``: O(n log n) for any
-    number of radii.
+    Point masses: each element's place among the sorted ``radii`` (``searchsorted``,
+    ``block`` elements at a time), the masses summed per place (``np.bincount``) and
+    accumulated: O(n log m) for m radii, no sort of the elements and no full-size
+    temporary.
 
     Parameters
     ----------
@@ -78,10 +88,19 @@ def enclosed_mass(r, mass, radii, *, cell_size=None):
         x, m_at = cell_cumulative(r, mass, cell_size)
         return np.interp(np.asarray(radii, dtype=float), x, m_at, left=0.0)
     r = np.asarray(r, dtype=float)
-    order = np.argsort(r, kind="stable")
-    cum = np.concatenate(([0.0], np.cumsum(np.asarray(mass, dtype=float)[order])))
-    idx = np.searchsorted(r[order], np.asarray(radii, dtype=float), side="right")
-    return cum[idx]
+    mass = np.asarray(mass, dtype=float)
+    radii = np.asarray(radii, dtype=float)
+    flat = radii.ravel()
+    by_radius = np.argsort(flat, kind="stable")
+    sorted_radii = flat[by_radius]
+    # j = how many radii lie below r: the element counts towards radii j, j + 1, ...
+    per_bin = np.zeros(len(flat) + 1)
+    for i in range(0, len(r), block):
+        j = np.searchsorted(sorted_radii, r[i : i + block], side="left")
+        per_bin += np.bincount(j, weights=mass[i : i + block], minlength=len(flat) + 1)
+    out = np.empty(len(flat))
+    out[by_radius] = np.cumsum(per_bin)[: len(flat)]
+    return out.reshape(radii.shape)[()]  # a scalar for a scalar radius
 
 
 def lagrangian_radii(r, mass, fractions, *, total_mass=None, cell_size=None):

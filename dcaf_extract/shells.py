@@ -231,15 +231,38 @@ class RadialProfile:
     percentiles: dict
 
 
-def radial_profile(r, mass, edges, values, *, percentile_of=None, percentiles=PERCENTILES):
-    """All shell statistics of one snapshot from a single sort by radius.
+#: Elements per block in the blockwise passes of :func:`radial_profile` (bounds the
+#: temporaries to a few MiB whatever the snapshot's size).
+_BLOCK = 1 << 20
 
-    Shells are radial intervals, so once the elements are sorted by radius each
-    shell is a contiguous slice: masses, mass-weighted means and rms radii are
-    segment sums (``np.add.reduceat``), and the percentiles of a quantity need
-    only a sort inside each slice. Same results as :func:`shell_mass_density`,
+
+def _compact_shell_index(r, edges, block=_BLOCK):
+    """Shell of each radius as the smallest integer type; m (= no shell) outside the region.
+
+    k with edges[k] <= r < edges[k+1] (the convention of :func:`shell_index`); elements
+    below edges[0] or at or beyond edges[-1] get m, one past the last shell.
+    """
+    m = len(edges) - 1
+    dtype = np.int16 if m < np.iinfo(np.int16).max else np.int64
+    k = np.empty(len(r), dtype=dtype)
+    for i in range(0, len(r), block):
+        ki = np.searchsorted(edges, r[i : i + block], side="right") - 1
+        ki[(ki < 0) | (ki >= m)] = m
+        k[i : i + block] = ki
+    return k
+
+
+def radial_profile(r, mass, edges, values, *, percentile_of=None, percentiles=PERCENTILES):
+    """All shell statistics of one snapshot in a few passes, at ~10 bytes an element.
+
+    Each element's shell index is stored in the smallest integer type; masses,
+    mass-weighted means and rms radii are per-shell sums (``np.bincount``) over
+    blocks of elements, so no full-size temporary is made; the percentiles of a
+    quantity need one stable sort of the shell indices (a radix sort for int16)
+    and a sort inside each shell. Same results as :func:`shell_mass_density`,
     :func:`shell_statistics` (with mass weights) and :func:`shell_rms_radius`
-    (to rounding), at a fraction of the cost for 10^6 elements.
+    (the percentiles exactly, the sums to rounding), at a fraction of the cost
+    and memory for 10^6 elements.
 
     Parameters
     ----------
@@ -256,46 +279,46 @@ def radial_profile(r, mass, edges, values, *, percentile_of=None, percentiles=PE
     """
     r = np.asarray(r, dtype=float)
     mass = np.asarray(mass, dtype=float)
-    order = np.argsort(r, kind="stable")
-    rs = r[order]
-    ms = mass[order]
-    bounds = np.searchsorted(rs, np.asarray(edges, dtype=float), side="left")
-    if edges[0] <= 0:
-        bounds[0] = 0
-    count = np.diff(bounds)
-    starts = bounds[:-1]
+    edges = np.asarray(edges, dtype=float)
+    m = len(edges) - 1
+    k = _compact_shell_index(r, edges)
+    count = np.bincount(k, minlength=m + 1)[:m]
     nonempty = count > 0
 
-    def segment_sum(x):
-        out = np.zeros(len(count))
-        inside = x[: bounds[-1]]  # elements beyond the last edge are not in any shell
-        if np.any(nonempty):
-            sums = np.add.reduceat(inside, np.minimum(starts, len(inside) - 1))
-            out[nonempty] = sums[nonempty]
-        return out
+    def shell_sum(*factors):
+        out = np.zeros(m + 1)
+        for i in range(0, len(k), _BLOCK):
+            sl = slice(i, i + _BLOCK)
+            w = factors[0][sl]
+            for f in factors[1:]:
+                w = w * f[sl]
+            out += np.bincount(k[sl], weights=w, minlength=m + 1)
+        return out[:m]
 
-    shell_mass = segment_sum(ms)
+    shell_mass = shell_sum(mass)
     mid = np.cbrt(0.5 * (edges[:-1] ** 3 + edges[1:] ** 3))
     with np.errstate(invalid="ignore", divide="ignore"):
         rms = np.where(
-            nonempty & (shell_mass > 0), np.sqrt(segment_sum(ms * rs * rs) / shell_mass), mid
+            nonempty & (shell_mass > 0), np.sqrt(shell_sum(mass, r, r) / shell_mass), mid
         )
     means = {}
     pct = {}
     want = set(values) if percentile_of is None else set(percentile_of)
     q = np.asarray(percentiles, dtype=float) / 100.0
+    order = np.argsort(k, kind="stable") if want & set(values) else None
+    bounds = np.concatenate(([0], np.cumsum(count)))
     for name, v in values.items():
-        vs = np.asarray(v, dtype=float)[order]
+        v = np.asarray(v, dtype=float)
         with np.errstate(invalid="ignore", divide="ignore"):
-            means[name] = np.where(nonempty, segment_sum(ms * vs) / shell_mass, np.nan)
+            means[name] = np.where(nonempty, shell_sum(mass, v) / shell_mass, np.nan)
         if name in want:
-            p = np.full((len(q), len(count)), np.nan)
-            for k in np.nonzero(nonempty)[0]:
-                block = np.sort(vs[bounds[k] : bounds[k + 1]])
+            p = np.full((len(q), m), np.nan)
+            for j in np.nonzero(nonempty)[0]:
+                block = np.sort(v[order[bounds[j] : bounds[j + 1]]])
                 pos = q * (len(block) - 1)
                 lo = np.floor(pos).astype(np.int64)
                 hi = np.minimum(lo + 1, len(block) - 1)
-                p[:, k] = block[lo] + (block[hi] - block[lo]) * (pos - lo)
+                p[:, j] = block[lo] + (block[hi] - block[lo]) * (pos - lo)
             pct[name] = p
     return RadialProfile(
         count=count,
