@@ -22,6 +22,7 @@ yt's gizmo frontend (``engine="yt"``); both give the same arrays, bit for bit.
 """
 
 import contextlib
+import functools
 import hashlib
 import logging
 import os
@@ -212,13 +213,17 @@ def _header_problem(f):
 
 
 def _open(path):
-    """Open an HDF5 file for reading, turning h5py's errors into a SnapshotError."""
-    problem = _candidate_problem(path)
-    if problem:
-        raise SnapshotError(f"{path}: {problem}")
+    """Open an HDF5 file for reading, turning h5py's errors into a SnapshotError.
+
+    Opens once; only a file h5py cannot open is examined (missing, empty, not HDF5) to
+    say why.
+    """
     try:
         return h5py.File(path, "r")
     except OSError as exc:
+        problem = _candidate_problem(Path(path))
+        if problem:
+            raise SnapshotError(f"{path}: {problem}") from None
         raise SnapshotError(f"{path}: truncated or corrupt HDF5 file ({exc})") from None
 
 
@@ -273,12 +278,30 @@ def snapshot_files(path):
 def read_header(path):
     """The Header attributes of one GIZMO file as a dict (h5py only).
 
+    Cached per file (path, size and modification time): a series' readers ask for the
+    same Header several times per snapshot, and every attribute read is an HDF5 call.
+
     Raises
     ------
     SnapshotError
         If the file is empty, not HDF5, truncated, of another code, or lacks a Header.
     """
     path = Path(path)
+    try:
+        st = path.stat()
+    except OSError:
+        st = None
+    if st is None or not path.is_file():
+        return _read_header_uncached(path)
+    return dict(_read_header_cached(str(path.resolve()), st.st_size, st.st_mtime_ns))
+
+
+@functools.lru_cache(maxsize=512)
+def _read_header_cached(path, _size, _mtime_ns):
+    return _read_header_uncached(Path(path))
+
+
+def _read_header_uncached(path):
     with _open(path) as f:
         problem, _ = _header_problem(f)
         if problem:
@@ -644,29 +667,41 @@ def _check_gas_fields(gas_fields):
     return wanted
 
 
-def _read_column(files, group, name, *, dtype=np.float64, scale=None):
-    """One field of every file, read straight into one preallocated array.
+def _read_columns(files, group, columns):
+    """Fields of every file, each read straight into one preallocated array.
 
-    HDF5 converts the stored type (float32 in most snapshots) into ``dtype`` while it
-    reads, through its small conversion buffer; the code unit ``scale`` is applied in
-    place. Peak memory is the output array itself.
+    ``columns`` maps a key to ``(name, dtype, scale)``. HDF5 converts the stored type
+    (float32 in most snapshots) into ``dtype`` while it reads, through its small
+    conversion buffer; the code unit ``scale`` (or None) is applied in place. Each file
+    is opened twice (sizes, then data), whatever the number of fields. Peak memory is
+    the output arrays themselves.
     """
-    shapes = []
+    shapes = {key: [] for key in columns}
     for f_path in files:
         with _open(f_path) as f:
-            shapes.append(f[group][name].shape if group in f and name in f[group] else None)
-    tail = next((s[1:] for s in shapes if s is not None), ())
-    n = sum(s[0] for s in shapes if s is not None)
-    out = np.empty((n, *tail), dtype=dtype)
-    offset = 0
-    for f_path, shape in zip(files, shapes, strict=True):
-        if shape is None or shape[0] == 0:
+            g = f[group] if group in f else None
+            for key, (name, _, _) in columns.items():
+                shapes[key].append(g[name].shape if g is not None and name in g else None)
+    out = {}
+    for key, (_, dtype, _) in columns.items():
+        tail = next((sh[1:] for sh in shapes[key] if sh is not None), ())
+        n = sum(sh[0] for sh in shapes[key] if sh is not None)
+        out[key] = np.empty((n, *tail), dtype=dtype)
+    offsets = dict.fromkeys(columns, 0)
+    for i, f_path in enumerate(files):
+        if all(shapes[key][i] is None or shapes[key][i][0] == 0 for key in columns):
             continue
         with _open(f_path) as f:
-            f[group][name].read_direct(out, dest_sel=np.s_[offset : offset + shape[0]])
-        offset += shape[0]
-    if scale is not None:
-        out *= scale
+            for key, (name, _, _) in columns.items():
+                sh = shapes[key][i]
+                if sh is None or sh[0] == 0:
+                    continue
+                start = offsets[key]
+                f[group][name].read_direct(out[key], dest_sel=np.s_[start : start + sh[0]])
+                offsets[key] = start + sh[0]
+    for key, (_, _, scale) in columns.items():
+        if scale is not None:
+            out[key] *= scale
     return out
 
 
@@ -675,18 +710,20 @@ def _read_stars_h5py(path, files, layout, units):
     if not layout["n_star"]:
         return StarData.empty()
     lu, mu, vu, tu = units.length_pc, units.mass_msun, units.velocity_kms, units.time_myr
-    g = "PartType5"
-    ids = _read_column(files, g, "ParticleIDs", dtype=np.int64)
     t_field = layout["star_time_field"]
-    stars = StarData(
-        id=ids,
-        position=_read_column(files, g, "Coordinates", scale=lu),
-        velocity=_read_column(files, g, "Velocities", scale=vu),
-        mass=_read_column(files, g, layout["star_mass_field"], scale=mu),
-        formation_time=_read_column(files, g, t_field, scale=tu)
-        if t_field
-        else np.full(len(ids), np.nan),
-    )
+    f64 = np.float64
+    columns = {
+        "id": ("ParticleIDs", np.int64, None),
+        "position": ("Coordinates", f64, lu),
+        "velocity": ("Velocities", f64, vu),
+        "mass": (layout["star_mass_field"], f64, mu),
+    }
+    if t_field:
+        columns["formation_time"] = (t_field, f64, tu)
+    arrays = _read_columns(files, "PartType5", columns)
+    if not t_field:
+        arrays["formation_time"] = np.full(len(arrays["id"]), np.nan)
+    stars = StarData(**arrays)
     _check_finite(path, "PartType5/Coordinates", stars.position)
     _check_finite(path, "PartType5/Velocities", stars.velocity)
     _check_finite(path, f"PartType5/{layout['star_mass_field']}", stars.mass)
@@ -860,11 +897,15 @@ def read_snapshot(path, *, center=None, index_dir=None, engine=DEFAULT_ENGINE, g
         yt_center = 0.5 * (ds.domain_left_edge + ds.domain_right_edge).to_value("pc")
         del raw, ds
     else:
-        gas_arrays = {
-            key: _read_column(files, "PartType0", name, scale=code_unit)
-            for key, (name, code_unit, _) in fields.items()
-            if not (key == "mass" and layout["gas_mass_table"] is not None)
-        }
+        gas_arrays = _read_columns(
+            files,
+            "PartType0",
+            {
+                key: (name, np.float64, code_unit)
+                for key, (name, code_unit, _) in fields.items()
+                if not (key == "mass" and layout["gas_mass_table"] is not None)
+            },
+        )
         if layout["gas_mass_table"] is not None:
             gas_arrays["mass"] = np.full(layout["n_gas"], layout["gas_mass_table"] * mu)
     gas = GasData(**gas_arrays)

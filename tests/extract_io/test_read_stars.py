@@ -106,13 +106,13 @@ def test_torch_read_stars_reads_no_grid_data(torch_series, monkeypatch):
 def test_starforge_read_stars_reads_no_gas(single, monkeypatch):
     """Only PartType5 columns are read (the gas reader is never called)."""
     seen = []
-    real = starforge._read_column
+    real = starforge._read_columns
 
-    def spy(files, group, name, **kw):
+    def spy(files, group, columns):
         seen.append(group)
-        return real(files, group, name, **kw)
+        return real(files, group, columns)
 
-    monkeypatch.setattr(starforge, "_read_column", spy)
+    monkeypatch.setattr(starforge, "_read_columns", spy)
     monkeypatch.setattr(starforge, "load_yt", lambda *a, **k: pytest.fail("yt loaded"))
     snap = starforge.read_stars(single.paths[4])
     assert snap.stars.n > 0 and set(seen) == {"PartType5"}
