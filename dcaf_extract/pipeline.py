@@ -29,6 +29,7 @@ Per-snapshot results are ``OUTDIR/.cache/<pass>-<key>.npz``, the key a hash of
 the snapshot's files (path, size, mtime) and of every input the pass depends on.
 """
 
+import functools
 import hashlib
 import json
 import logging
@@ -268,6 +269,14 @@ def analyse_gas(snapshot, center, *, cell_mass="auto", **context):
     return analyse_gas_arrays(gas_arrays(snapshot, center, cell_mass=cell_mass), **context)
 
 
+def _unit_plummer_potential(r_pl, G, r):
+    """-G / sqrt(r^2 + R_pl^2): the Plummer potential per unit mass, (km/s)^2 / Msun."""
+    u = r * r
+    u += r_pl * r_pl
+    np.sqrt(u, out=u)
+    return np.divide(-G, u, out=u)
+
+
 def analyse_gas_arrays(
     arrays,
     *,
@@ -317,6 +326,7 @@ def analyse_gas_arrays(
     if has_pot:
         values["potential"] = arrays["potential"]
     r_pl = None
+    functions = {}
     if r_pl0 is not None and enclosed_t0 is not None:
         f_ret = out["enclosed"] / enclosed_t0
         if np.any(f_ret > 0):
@@ -324,15 +334,13 @@ def analyse_gas_arrays(
             out["R_pl"], out["S"] = np.float64(r_pl), np.float64(s)
             # shell means of the Plummer potential per unit mass (same elements and
             # weights), so the series step compares M0 S u + C with the measured potential
-            u = r * r  # -G / sqrt(r^2 + R_pl^2), in one full-size array
-            u += r_pl * r_pl
-            np.sqrt(u, out=u)
-            np.divide(-G, u, out=u)
-            values["unit_potential"] = u
+            functions["unit_potential"] = functools.partial(_unit_plummer_potential, r_pl, G)
         else:  # no gas left in any shell: no Plummer to fit
             out["R_pl"], out["S"] = np.float64(np.nan), np.float64(0.0)
             out["unit_potential_mean"] = np.full(len(edges) - 1, np.nan)
-    prof = radial_profile(r, mass, edges, values, percentile_of=("density", "potential"))
+    prof = radial_profile(
+        r, mass, edges, values, percentile_of=("density", "potential"), functions=functions
+    )
     shell_mass, dens = prof.shell_mass, prof.mean_density
     if h is not None:  # AMR: the shell masses from the same spread profile
         shell_mass = np.diff(enclosed_mass(r, mass, edges, cell_size=h))

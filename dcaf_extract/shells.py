@@ -252,7 +252,9 @@ def _compact_shell_index(r, edges, block=_BLOCK):
     return k
 
 
-def radial_profile(r, mass, edges, values, *, percentile_of=None, percentiles=PERCENTILES):
+def radial_profile(
+    r, mass, edges, values, *, percentile_of=None, percentiles=PERCENTILES, functions=None
+):
     """All shell statistics of one snapshot in a few passes, at ~10 bytes an element.
 
     Each element's shell index is stored in the smallest integer type; masses,
@@ -276,6 +278,10 @@ def radial_profile(r, mass, edges, values, *, percentile_of=None, percentiles=PE
         Names in ``values`` whose per-shell percentiles are wanted (default: all).
     percentiles : sequence of float
         Percentiles in %.
+    functions : dict of name -> callable, optional
+        Quantities given as functions of radius (``f(r_block) -> array``), evaluated
+        block by block: their mass-weighted shell means go into ``means`` without a
+        full-size array (e.g. a model potential).
     """
     r = np.asarray(r, dtype=float)
     mass = np.asarray(mass, dtype=float)
@@ -285,13 +291,15 @@ def radial_profile(r, mass, edges, values, *, percentile_of=None, percentiles=PE
     count = np.bincount(k, minlength=m + 1)[:m]
     nonempty = count > 0
 
-    def shell_sum(*factors):
+    def shell_sum(*factors, of_r=None):
         out = np.zeros(m + 1)
         for i in range(0, len(k), _BLOCK):
             sl = slice(i, i + _BLOCK)
             w = factors[0][sl]
             for f in factors[1:]:
                 w = w * f[sl]
+            if of_r is not None:
+                w = w * of_r(r[sl])
             out += np.bincount(k[sl], weights=w, minlength=m + 1)
         return out[:m]
 
@@ -320,6 +328,9 @@ def radial_profile(r, mass, edges, values, *, percentile_of=None, percentiles=PE
                 hi = np.minimum(lo + 1, len(block) - 1)
                 p[:, j] = block[lo] + (block[hi] - block[lo]) * (pos - lo)
             pct[name] = p
+    for name, fn in (functions or {}).items():
+        with np.errstate(invalid="ignore", divide="ignore"):
+            means[name] = np.where(nonempty, shell_sum(mass, of_r=fn) / shell_mass, np.nan)
     return RadialProfile(
         count=count,
         shell_mass=shell_mass,
