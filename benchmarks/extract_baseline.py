@@ -22,7 +22,7 @@ which adds the stars-only pass). ``--workers 1 2`` instead times the whole run (
 region) of one series of ``--n-snapshots`` with each worker count. Usage::
 
     .venv/bin/python benchmarks/extract_baseline.py --n-gas 200000 --n-snapshots 10 \
-        --engines yt h5py [--default-region] [--memory] [--repeat 3]
+        --engines yt h5py [--default-region] [--memory] [--repeat 3] [--interleaved 3]
     .venv/bin/python benchmarks/extract_baseline.py --n-gas 20000 --n-snapshots 50 \
         --workers 1 2 --engines h5py
 """
@@ -38,6 +38,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from dcaf_extract import plummer
 from dcaf_extract.gasmodel import TwoPhaseGasModel
 from dcaf_extract.pipeline import (
     ExtractOptions,
@@ -159,6 +160,45 @@ def time_series(directory, radii, engines=("yt",), *, default_region=False):
     return t
 
 
+def interleaved(directory, radii, engine, repeat):
+    """Per snapshot, side by side: the plain script, the reader and the analysis (ms).
+
+    Each snapshot is timed with the three one after the other, ``repeat`` times over
+    the series; medians are robust to the machine's noise in a way that differences of
+    totals are not.
+    """
+    edges = equal_volume_edges(REGION, 20)
+    series = SnapshotSeries.open(directory, engine=engine)
+    fields = gas_fields_needed("auto", series.code)
+    enclosed_t0 = GAS.M0 * plummer.enclosed_fraction(radii, GAS.R_pl0)
+    plain, read, analysis = [], [], []
+    for _ in range(repeat):
+        for i in range(series.t0_index, len(series)):
+            t0 = time.perf_counter()
+            plain_work(series.paths[i], radii, edges)
+            t1 = time.perf_counter()
+            snap = series.read(i, gas_fields=fields)
+            t2 = time.perf_counter()
+            analyse_gas(
+                snap,
+                snap.center,
+                radii=radii,
+                r_cal=radii[1],
+                edges=edges,
+                r_pl0=GAS.R_pl0,
+                enclosed_t0=enclosed_t0,
+            )
+            star_records(snap, snap.center)
+            t3 = time.perf_counter()
+            plain.append(t1 - t0)
+            read.append(t2 - t1)
+            analysis.append(t3 - t2)
+    return {
+        k: 1e3 * float(np.median(v))
+        for k, v in (("plain", plain), ("read", read), ("analysis", analysis))
+    }
+
+
 def warm(directory, engines):
     """Read every file once per engine (page cache, yt's index files)."""
     for engine in engines:
@@ -254,6 +294,13 @@ def main():
     ap.add_argument(
         "--repeat", type=int, default=1, help="passes per series; each stage's minimum is kept"
     )
+    ap.add_argument(
+        "--interleaved",
+        type=int,
+        default=0,
+        metavar="R",
+        help="also time plain script, reader and analysis per snapshot side by side, R passes",
+    )
     ap.add_argument("--engines", nargs="+", default=["yt"], choices=("yt", "h5py"))
     ap.add_argument(
         "--default-region",
@@ -314,6 +361,8 @@ def main():
                 for _ in range(args.repeat)
             ]
             rows[n] = {k: min(r[k] for r in runs) for k in runs[0]}
+            if args.interleaved and n == 2 * args.n_snapshots:
+                inter = {e: interleaved(d, radii, e, args.interleaved) for e in args.engines}
             if args.memory and n == args.n_snapshots:
                 mem = peak_memory(d, n - 1)
             shutil.rmtree(d, ignore_errors=True)
@@ -335,6 +384,16 @@ def main():
             f"read / bare {per['read_' + engine] / per['bare']:.1f}x; analysis / plain "
             f"{per['analysis_' + engine] / per['plain']:.2f}x"
         )
+    if args.interleaved:
+        print(f"side by side per snapshot, medians over {args.interleaved} passes (ms):")
+        print("| engine | plain script | reader | analysis | (reader + analysis) / plain |")
+        print("|---|---|---|---|---|")
+        for engine, t in inter.items():
+            ratio = (t["read"] + t["analysis"]) / t["plain"]
+            print(
+                f"| {engine} | {t['plain']:.1f} | {t['read']:.1f} | {t['analysis']:.1f} "
+                f"| {ratio:.2f}x |"
+            )
     if args.memory:
         fb, grow, base = mem
         print(
