@@ -533,7 +533,25 @@ def _gas_task(series, i, cache_dir, key, center, context, snapshot=None, spill=N
     return res, nread
 
 
-def _run_tasks(func, calls, *, workers, progress, desc):
+def _worker_pool(workers):
+    """One process pool for every parallel pass of a run (None for a serial run).
+
+    Dask's "processes" scheduler would start a new pool per ``compute``; the region and
+    gas passes share this one, so the workers' start-up (a spawned interpreter
+    importing numpy, scipy, h5py, astropy) is paid once.
+    """
+    if workers <= 1:
+        return None
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    import dask
+
+    context = multiprocessing.get_context(dask.config.get("multiprocessing.context", "spawn"))
+    return ProcessPoolExecutor(max_workers=workers, mp_context=context)
+
+
+def _run_tasks(func, calls, *, workers, progress, desc, pool=None):
     """Run ``func(*args)`` for each args tuple; returns results in order."""
     from tqdm.auto import tqdm
 
@@ -567,7 +585,9 @@ def _run_tasks(func, calls, *, workers, progress, desc):
                     bar.update(1)
 
         with _Bar():
-            return list(dask.compute(*tasks, scheduler="processes", num_workers=workers))
+            return list(
+                dask.compute(*tasks, scheduler="processes", num_workers=workers, pool=pool)
+            )
     finally:
         bar.close()
 
@@ -646,6 +666,25 @@ def run_extraction(
     -------
     ExtractionResult
     """
+    pool = _worker_pool(workers)
+    try:
+        return _run_extraction(
+            series,
+            outdir,
+            options=options,
+            workers=workers,
+            progress=progress,
+            extra_meta=extra_meta,
+            spill_limit=spill_limit,
+            pool=pool,
+        )
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_extraction(series, outdir, *, options, workers, progress, extra_meta, spill_limit, pool):
+    """:func:`run_extraction` with its worker pool (None for a serial run)."""
     from . import tables
 
     options = ExtractOptions() if options is None else options
@@ -682,7 +721,7 @@ def run_extraction(
             for i in range(n)
         ]
         star_pass = _run_tasks(
-            _stars_task, calls, workers=workers, progress=progress, desc="stars"
+            _stars_task, calls, workers=workers, progress=progress, desc="stars", pool=pool
         )
         reads += sum(r for _, r in star_pass)
         r_region = region_radius([float(res["r_region"]) for res, _ in star_pass])
@@ -740,7 +779,7 @@ def run_extraction(
     calls = [(series, i, cache_dir, keys[i], center_arr, context, None, spills[i]) for i in others]
     for i, (res, nread) in zip(
         others,
-        _run_tasks(_gas_task, calls, workers=workers, progress=progress, desc="gas"),
+        _run_tasks(_gas_task, calls, workers=workers, progress=progress, desc="gas", pool=pool),
         strict=True,
     ):
         results[i] = res
