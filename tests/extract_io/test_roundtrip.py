@@ -359,6 +359,22 @@ def test_gas_mass_from_the_header_mass_table(tmp_path, engine):
     assert summary["gas_mass_msun"] == pytest.approx(len(gas.mass) * mass_msun, rel=1e-12)
 
 
+def test_header_cache_sees_a_rewritten_file(tmp_path):
+    """Headers are cached per (path, size, mtime): a file changed in place is re-read."""
+    import os
+
+    files, _, _ = _one(tmp_path)
+    assert starforge.read_header(files[0])["Time"] == pytest.approx(2.5 / 977.7923542981722)
+    st = files[0].stat()
+    with h5py.File(files[0], "r+") as f:
+        f["Header"].attrs["Time"] = 2.0 * f["Header"].attrs["Time"]
+    os.utime(files[0], ns=(st.st_atime_ns, st.st_mtime_ns + 1))  # even within one tick
+    assert starforge.read_time_myr(files[0]) == pytest.approx(5.0, rel=1e-12)
+    header = starforge.read_header(files[0])
+    header["Time"] = -1.0  # callers get a copy: the cache is not theirs to change
+    assert starforge.read_time_myr(files[0]) == pytest.approx(5.0, rel=1e-12)
+
+
 def test_no_masses_and_no_mass_table_is_named(tmp_path):
     files, _, _ = _one(tmp_path)
     with h5py.File(files[0], "r+") as f:
