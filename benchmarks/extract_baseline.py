@@ -113,6 +113,20 @@ def plain_work(path, radii, edges):
     return enclosed, shell_mass, stats, stars
 
 
+def analyse(snap, radii, edges, enclosed_t0):
+    """The extraction's per-snapshot work on one read snapshot (gas, then star records)."""
+    analyse_gas(
+        snap,
+        snap.center,
+        radii=radii,
+        r_cal=radii[1],
+        edges=edges,
+        r_pl0=GAS.R_pl0,
+        enclosed_t0=enclosed_t0,
+    )
+    star_records(snap, snap.center)
+
+
 def time_series(directory, radii, engines=("yt",), *, default_region=False):
     """Seconds spent in each stage over the whole series (one pass, warm files)."""
     edges = equal_volume_edges(REGION, 20)
@@ -134,16 +148,7 @@ def time_series(directory, radii, engines=("yt",), *, default_region=False):
             t1 = time.perf_counter()
             snap = series.read(i, gas_fields=gas_fields_needed("auto", series.code))
             t2 = time.perf_counter()
-            analyse_gas(
-                snap,
-                snap.center,
-                radii=radii,
-                r_cal=radii[1],
-                edges=edges,
-                r_pl0=GAS.R_pl0,
-                enclosed_t0=np.ones(len(radii)),
-            )
-            star_records(snap, snap.center)
+            analyse(snap, radii, edges, np.ones(len(radii)))
             t[f"read_stars_{engine}"] += t1 - t0
             t[f"read_{engine}"] += t2 - t1
             t[f"analysis_{engine}"] += time.perf_counter() - t2
@@ -179,16 +184,7 @@ def interleaved(directory, radii, engine, repeat):
             t1 = time.perf_counter()
             snap = series.read(i, gas_fields=fields)
             t2 = time.perf_counter()
-            analyse_gas(
-                snap,
-                snap.center,
-                radii=radii,
-                r_cal=radii[1],
-                edges=edges,
-                r_pl0=GAS.R_pl0,
-                enclosed_t0=enclosed_t0,
-            )
-            star_records(snap, snap.center)
+            analyse(snap, radii, edges, enclosed_t0)
             t3 = time.perf_counter()
             plain.append(t1 - t0)
             read.append(t2 - t1)
@@ -243,16 +239,7 @@ def _memory_child(directory, index, queue):
     radii = np.asarray([0.5, 0.8, 1.2, 1.9, 2.9, 4.2])
     base = _rss_bytes()
     snap = series[index]
-    analyse_gas(
-        snap,
-        snap.center,
-        radii=radii,
-        r_cal=radii[1],
-        edges=edges,
-        r_pl0=GAS.R_pl0,
-        enclosed_t0=np.ones(len(radii)),
-    )
-    star_records(snap, snap.center)
+    analyse(snap, radii, edges, np.ones(len(radii)))
     with open("/proc/self/status") as fh:  # VmHWM: ru_maxrss keeps the forking parent's peak
         peak = next(int(ln.split()[1]) * 1024 for ln in fh if ln.startswith("VmHWM:"))
     queue.put((field_bytes, peak - base, base))

@@ -114,13 +114,18 @@ def test_other_hdf5_file(tmp_path):
         tf.read_snapshot(path, allow_missing_particles=True)
 
 
-@pytest.mark.parametrize("engine", ["yt", "h5py"])
-def test_nan_particle_positions(one, engine):
-    with h5py.File(one[1], "r+") as f:
+def _poison_particle(part_path, row, column):
+    """Set one entry of a FLASH particle file's table to NaN."""
+    with h5py.File(part_path, "r+") as f:
         names = [n[0].decode().strip() for n in f["particle names"][:]]
         table = f["tracer particles"][:]
-        table[2, names.index("posy")] = np.nan
+        table[row, names.index(column)] = np.nan
         f["tracer particles"][...] = table
+
+
+@pytest.mark.parametrize("engine", ["yt", "h5py"])
+def test_nan_particle_positions(one, engine):
+    _poison_particle(one[1], 2, "posy")
     with pytest.raises(SnapshotError, match=r"torch_hdf5_part_0001.*NaN"):
         tf.read_snapshot(one[0], engine=engine)
 
@@ -139,11 +144,7 @@ def test_nan_in_a_leaf_cell(one, engine, field):
 
 @pytest.mark.parametrize("column", ["velz", "mass"])
 def test_nan_particle_velocity_or_mass(one, column):
-    with h5py.File(one[1], "r+") as f:
-        names = [n[0].decode().strip() for n in f["particle names"][:]]
-        table = f["tracer particles"][:]
-        table[1, names.index(column)] = np.nan
-        f["tracer particles"][...] = table
+    _poison_particle(one[1], 1, column)
     with pytest.raises(SnapshotError, match=r"torch_hdf5_part_0001: NaN or infinite particle"):
         tf.read_snapshot(one[0])
 
