@@ -7,7 +7,12 @@ interpreters (so no in-process cache helps) times:
    writes the index),
 2. the same with the index file present (warm),
 3. a full ``starforge.read_snapshot(engine="yt")`` with the index present,
-4. the same read with ``engine="h5py"`` (no index at all).
+4. the same read with ``engine="h5py"`` (no index at all);
+
+then, in this process with the index cached, where a yt read's time goes, pass by pass:
+``yt.load`` (``starforge.load_yt``), ``ds.index`` (loading the cached index and building
+yt's field registry, ``create_field_info``) and the read of the four gas fields the
+extraction uses, against the h5py engine's read of the same fields.
 
 Usage::
 
@@ -18,6 +23,7 @@ import argparse
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 CHILD = r"""
@@ -85,6 +91,34 @@ def main(argv=None):
         print(f"  {label:45s} {min(rows[step]):6.2f}")
     build = min(rows["cold"]) - min(rows["warm"])
     print(f"  {'index build on its own (cold - warm)':45s} {build:6.2f}")
+    breakdown(path, args.repeat)
+
+
+def breakdown(path, repeat):
+    """Median seconds of each step of a yt read (index cached), and of the h5py read."""
+    import numpy as np
+
+    from dcaf_extract.formats import starforge as sf
+
+    fields = [("PartType0", n) for n in ("Coordinates", "Masses", "Density", "Potential")]
+    steps = {"yt.load": [], "ds.index (field registry)": [], "yt field read": [], "h5py read": []}
+    sf.read_snapshot(path, engine="yt")  # index file written, imports done
+    for _ in range(max(repeat, 3)):
+        t0 = time.perf_counter()
+        ds, _ = sf.load_yt(path)
+        t1 = time.perf_counter()
+        with sf.quiet_yt():
+            _ = ds.index
+            t2 = time.perf_counter()
+            ds.all_data().get_data(fields)
+        t3 = time.perf_counter()
+        sf.read_snapshot(path, engine="h5py", gas_fields=("potential",))
+        t4 = time.perf_counter()
+        for key, dt in zip(steps, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True):
+            steps[key].append(dt)
+    print(f"one yt read, index cached, median of {max(repeat, 3)} passes in this process (s):")
+    for key, values in steps.items():
+        print(f"  {key:45s} {float(np.median(values)):6.3f}")
 
 
 if __name__ == "__main__":
