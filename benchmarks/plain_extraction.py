@@ -13,7 +13,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from dcaf_extract.region import position_hash
+from dcaf_extract.region import tracers
 
 PC_CM = 3.0856775809623245e18  # the constants unyt (hence the reader) uses
 MSUN_G = 1.98841586e33
@@ -94,14 +94,14 @@ def _plain_center(x, m, shrink=0.7, stop=0.5, sample=20_000):
     """The shrinking-sphere gas centre of docs/method.md section 1.2.1 (``center="auto"``)
     of positions ``x`` (n, 3) and masses ``m``: element i kept as a tracer with
     probability p_i = min(1, sample m_i / M), decided by the hash of its position that
-    the extraction uses, and counted m_i / p_i; spheres shrunk by ``shrink`` until the
+    the extraction uses, and counted m_i / p_i (the extraction's block-wise draw,
+    dcaf_extract.region.tracers); spheres shrunk by ``shrink`` until the
     next would hold less than ``stop`` of the tracers' mass (the parameters of
     dcaf_extract.region)."""
     if len(m) <= sample:
         raise ValueError("the benchmark's snapshots have more elements than tracers")
-    p = np.minimum(1.0, m * (float(sample) / float(m.sum())))
-    keep = position_hash(x) < p
-    xs, w = x[keep], m[keep] / p[keep]
+    keep, w = tracers(x, m, sample)
+    xs = x[keep]
     total = w.sum()
     c = (w @ xs) / total
     d = xs - c

@@ -46,7 +46,7 @@ from .snapshot_analysis import (
 )
 from .snapshot_passes import CACHE_DIR, DEFAULT_SPILL_LIMIT, drop_spills, run_passes
 from .table_assembly import preload_writers, write_tables
-from .workers import WorkerPool
+from .workers import WorkerPool, single_thread_blas
 
 __all__ = [
     "CACHE_DIR",
@@ -236,6 +236,7 @@ def run_extraction(
     options : ExtractOptions, optional
     workers : int
         Worker processes (1 = serial, in this process; :mod:`dcaf_extract.workers`).
+        Every process of the run uses one BLAS thread.
     progress : bool
         Progress on stderr (:class:`dcaf_extract.progress.Progress`: bars on a
         terminal, lines in a log).
@@ -251,20 +252,21 @@ def run_extraction(
     -------
     ExtractionResult
     """
-    pool = WorkerPool(workers) if workers > 1 else None
-    try:
-        return _run_extraction(
-            series,
-            outdir,
-            options=options,
-            progress=progress,
-            extra_meta=extra_meta,
-            spill_limit=spill_limit,
-            pool=pool,
-        )
-    finally:
-        if pool is not None:
-            pool.shutdown()
+    with single_thread_blas():
+        pool = WorkerPool(workers) if workers > 1 else None
+        try:
+            return _run_extraction(
+                series,
+                outdir,
+                options=options,
+                progress=progress,
+                extra_meta=extra_meta,
+                spill_limit=spill_limit,
+                pool=pool,
+            )
+        finally:
+            if pool is not None:
+                pool.shutdown()
 
 
 def _run_extraction(series, outdir, *, options, progress, extra_meta, spill_limit, pool):

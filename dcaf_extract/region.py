@@ -29,6 +29,7 @@ __all__ = [
     "shrinking_sphere_center",
     "stellar_mass_radius",
     "region_radius",
+    "tracers",
 ]
 
 #: Stellar mass fraction the region must hold at all times (docs/method.md section 1).
@@ -47,6 +48,9 @@ DEFAULT_SHRINK_STOP = 0.5
 #: fix the centre to 1% of the last radius, well below the clumps' effect
 #: (docs/benchmarks.md).
 SHRINK_SAMPLE = 20_000
+#: Elements hashed at a time when drawing the tracers: a block's temporaries stay in
+#: the CPU's cache, 2.3x faster than whole 10^6-element arrays (docs/benchmarks.md).
+TRACER_BLOCK = 1 << 15
 #: ``dcaf-extract run`` warns when its centre is further than this many R_pl0 from the
 #: gas centre at t0, and ``dcaf-extract info`` when the domain centre is.
 OFFSET_WARNING_FRACTION = 0.1
@@ -97,6 +101,37 @@ def position_hash(position):
     return (h >> np.uint64(11)) * 2.0**-53
 
 
+def tracers(position, mass, sample):
+    """About ``sample`` tracers of the gas: element i kept with probability
+    p_i = min(1, sample m_i / M), decided by :func:`position_hash`, weighted m_i / p_i.
+
+    Parameters
+    ----------
+    position : (n, 3) float, pc
+    mass : (n,) float, Msun
+    sample : int
+
+    Returns
+    -------
+    index : (k,) int
+        The kept elements, in increasing order.
+    weight : (k,) float
+        Their weights m_i / p_i, Msun.
+    """
+    x = np.asarray(position, dtype=float).reshape(-1, 3)
+    m = np.asarray(mass, dtype=float)
+    scale = float(sample) / float(np.sum(m))
+    index, weight = [], []
+    for lo in range(0, len(m), TRACER_BLOCK):
+        p = np.minimum(1.0, m[lo : lo + TRACER_BLOCK] * scale)
+        keep = np.flatnonzero(position_hash(x[lo : lo + TRACER_BLOCK]) < p)
+        index.append(keep + lo)
+        weight.append(m[lo + keep] / p[keep])
+    if not index:
+        return np.zeros(0, dtype=np.intp), np.zeros(0)
+    return np.concatenate(index), np.concatenate(weight)
+
+
 def shrinking_sphere_center(
     position,
     mass,
@@ -139,9 +174,8 @@ def shrinking_sphere_center(
             f"shrink and stop_fraction must lie in (0, 1), got {shrink}, {stop_fraction}"
         )
     if len(m) > sample:
-        p = np.minimum(1.0, m * (float(sample) / float(np.sum(m))))
-        keep = np.flatnonzero(position_hash(x) < p)
-        xs, ms = x[keep], m[keep] / p[keep]
+        keep, ms = tracers(x, m, sample)
+        xs = x[keep]
     else:
         xs, ms = x, m
     total = float(ms.sum())

@@ -20,7 +20,22 @@ import sys
 
 from .progress import Progress
 
-__all__ = ["Pass", "WorkerPool", "start_method", "start_pass"]
+__all__ = ["Pass", "WorkerPool", "single_thread_blas", "start_method", "start_pass"]
+
+
+def single_thread_blas():
+    """A context in which this process's BLAS runs on one thread (``threadpoolctl``)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def _worker_init():
+    """Worker side, once at start: one BLAS thread for the worker's lifetime (numpy
+    imported first: threadpoolctl limits only the libraries already loaded)."""
+    import numpy  # noqa: F401
+
+    single_thread_blas()
 
 
 def start_method():
@@ -62,7 +77,9 @@ class WorkerPool:
         context = multiprocessing.get_context(self.method)
         if self.method == "forkserver":
             context.set_forkserver_preload(["dcaf_extract.pipeline"])
-        self.executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=context)
+        self.executor = ProcessPoolExecutor(
+            max_workers=self.workers, mp_context=context, initializer=_worker_init
+        )
         # start the processes now (a forked child then copies this process as it is now,
         # before the run has opened any file or started any thread of its own)
         self.executor.submit(_ready).result()

@@ -141,3 +141,24 @@ def test_position_hash_is_uniform_and_order_free():
     assert np.all(np.abs(counts - 8000) < 5 * np.sqrt(8000))
     order = rng.permutation(len(x))
     np.testing.assert_array_equal(region.position_hash(x[order]), u[order])
+
+
+def test_tracers_blockwise_equal_the_whole_array_draw():
+    # p_i = min(1, sample m_i / M) with masses spanning 1e4 (AMR-like), several blocks and
+    # a ragged last block: the block-wise draw keeps exactly the elements, and gives
+    # exactly the weights, of the formula applied to the whole arrays at once
+    rng = np.random.default_rng(8)
+    n = 3 * region.TRACER_BLOCK + 1234
+    x = rng.normal(size=(n, 3))
+    m = 10.0 ** rng.uniform(-4, 0, size=n)
+    m[::9973] = 100.0  # a few cells heavy enough to be kept always
+    sample = 5000
+    p = np.minimum(1.0, m * (sample / m.sum()))
+    want = np.flatnonzero(region.position_hash(x) < p)
+    index, weight = region.tracers(x, m, sample)
+    np.testing.assert_array_equal(index, want)
+    np.testing.assert_array_equal(weight, m[want] / p[want])
+    assert np.any(p[want] == 1.0)  # some heavy cells are always kept, at weight m_i
+    # the weights are an unbiased estimate of the total mass (Horvitz-Thompson): 5 sigma
+    sigma = np.sqrt(np.sum(m**2 * (1 - p) / p))
+    assert abs(weight.sum() - m.sum()) < 5 * sigma

@@ -53,3 +53,32 @@ def test_without_pool_tasks_run_here_when_asked():
     assert calls == []  # nothing runs before the results are asked for
     assert jobs.results() == [os.getpid()] * 4
     assert calls == [0, 1, 2, 3]
+
+
+@pytest.mark.parametrize("method", ["fork", "spawn"])
+def test_workers_and_the_run_use_one_blas_thread(method):
+    from threadpoolctl import threadpool_limits
+
+    from dcaf_extract.workers import single_thread_blas
+
+    def _blas_threads():  # local: cloudpickle sends it by value, also to a spawned worker
+        import numpy  # noqa: F401  (loads the BLAS, in a spawned worker too)
+        from threadpoolctl import threadpool_info
+
+        libs = threadpool_info()
+        return sorted({lib["num_threads"] for lib in libs if lib["user_api"] == "blas"})
+
+    # raise this process's BLAS to two threads first, so that a worker that merely
+    # inherited or defaulted to it would report 2
+    with threadpool_limits(limits=2, user_api="blas"):
+        if _blas_threads() != [2]:
+            pytest.skip("this BLAS cannot run two threads here")
+        pool = WorkerPool(2, method=method)
+        try:
+            got = start_pass(_blas_threads, [()] * 4, pool=pool).results()
+        finally:
+            pool.shutdown()
+        assert got == [[1]] * 4
+        with single_thread_blas():
+            assert _blas_threads() == [1]
+        assert _blas_threads() == [2]  # restored on leaving
