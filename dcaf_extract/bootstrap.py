@@ -55,12 +55,16 @@ from .bootstrap_resampling import (
     GAS_RESAMPLING,
     N_SECTORS,
     OVERDISPERSION_WINDOW,
+    REGION_CURVE_FACTORS,
     bin_statistics,
     block_weights,
+    center_scatter,
     default_block_length,
+    enclosed_at_radii,
     enclosed_from_bins,
     octant_index,
     overdispersion,
+    region_radius_draws,
     resample_bins,
     widen_inside_radii,
 )
@@ -85,6 +89,11 @@ __all__ = [
     "OVERDISPERSION_WINDOW",
     "N_SECTORS",
     "widen_inside_radii",
+    "REGION_CURVE_FACTORS",
+    "center_scatter",
+    "region_radius_draws",
+    "enclosed_at_radii",
+    "bin_points",
     "minimise_log_batch",
     "fit_onset_radius_batch",
     "fit_retention_batch",
@@ -119,7 +128,6 @@ EXACT_PARAMETERS = {
     "N_star": "number of birth records, not an estimate",
     "f_cal": "an option",
     "t0_sim": "the time of a snapshot",
-    "region_radius": "a choice of the analysis (held fixed in every resample)",
     "t_exp_residual": "a diagnostic of the fit, not a parameter",
 }
 
@@ -142,7 +150,10 @@ class BootstrapResult:
     retention : (B, n, m) float
         Resampled F_ret(f_i, t) of every snapshot.
     settings : dict
-        n_resamples, seed, block (snapshots), gas_resampling, percentiles, n_failed.
+        n_resamples, seed, block (snapshots), gas_resampling, percentiles, n_failed
+        and ``failed`` (its reasons), onset_parcels (the gas elements, or for the
+        resampling by mass the parcels, a resample draws at the onset), region (how
+        the region was redrawn), overdispersion.
     """
 
     draws: dict
@@ -210,6 +221,7 @@ def bootstrap_series(
     Mdot=0.0,
     point=None,
     overdispersed=True,
+    region=None,
     G=G_PC_KMS2_PER_MSUN,
 ):
     """Bootstrap distribution of the benchmark parameters of one series (module docstring).
@@ -224,7 +236,8 @@ def bootstrap_series(
         The fixed retention radii, pc.
     bins : list of dict
         Per snapshot, :func:`bin_statistics` with ``points`` = (r_1..r_m, r_cal,
-        region radius, total radius or inf), in that order.
+        region radius, total radius or inf), in that order, and optionally after them
+        the region radius times :data:`REGION_CURVE_FACTORS` (needed by ``region``).
     births : dict
         ``r`` (N,) birth radii (pc), ``velocity`` (N, 3) km/s, ``mass`` (N,) Msun.
     f_cal : float
@@ -241,6 +254,16 @@ def bootstrap_series(
         Widen the draws of the masses inside each radius by sqrt(phi), phi the
         clumpiness of the gas there (:func:`overdispersion`, from the octants of the bin
         statistics; default True).
+    region : dict, optional
+        The region found from the stars, redrawn in every resample (docs/method.md
+        section 1.7.3): ``positions`` and ``mass``, per snapshot the stars (N_i, 3)
+        relative to its analysis centre (pc) and their masses; ``fraction``, the
+        stellar mass fraction of the region. Each resample displaces every snapshot's
+        centre by a normal draw of its scatter (:func:`center_scatter`, from the bin
+        statistics and the clumpiness phi of the draws), recomputes the region
+        radius (:func:`region_radius_draws`) and takes the gas at t0 inside it from the
+        onset snapshot's resampled enclosed masses at the region curve's radii. None:
+        the region radius is held fixed (given by the user, or about a fixed centre).
 
     Returns
     -------
@@ -257,7 +280,8 @@ def bootstrap_series(
         raise ValueError(f"bootstrap: {len(bins)} bin statistics for {n} snapshots")
     n_post = n - i0 - 1
     block = default_block_length(n_post) if block is None else int(block)
-    gas_seq, time_seq, star_seq = np.random.SeedSequence(int(seed)).spawn(3)
+    # the first three streams are those of the bootstrap before the region was redrawn
+    gas_seq, time_seq, star_seq, centre_seq = np.random.SeedSequence(int(seed)).spawn(4)
     drawn = np.stack(
         [
             resample_bins(b, n_b, np.random.default_rng(s), mode=gas_resampling)
@@ -277,6 +301,15 @@ def bootstrap_series(
     star_weights = np.random.default_rng(star_seq).multinomial(
         n_star, np.full(n_star, 1.0 / n_star), size=n_b
     )
+    region_draws = _region_draws(
+        bins[i0],
+        enclosed[:, i0],
+        len(radii),
+        region,
+        None if region is None else center_scatter(bins, phi),
+        n_b,
+        np.random.default_rng(centre_seq),
+    )
     result = fit_resamples(
         times=times,
         i0=i0,
@@ -291,9 +324,21 @@ def bootstrap_series(
         stars_per_bin=stars_per_bin,
         Mdot=Mdot,
         point=point,
+        region_radius=region_draws["radius"],
+        region_gas_t0=region_draws["gas_t0"],
         G=G,
     )
+    stats0 = bins[i0]
+    by_mass = gas_resampling == "mass" or (
+        gas_resampling == "auto" and bool(stats0.get("bin_spread", False))
+    )
+    q0 = float(np.sum(stats0["bin_mass2"]))
     result.settings.update(
+        # what a resample draws at the onset: few parcels can leave a radius empty
+        onset_parcels=round(float(np.sum(stats0["bin_mass"])) ** 2 / q0)
+        if by_mass and q0 > 0
+        else int(np.sum(stats0["bin_count"])),
+        region=region_draws["settings"],
         overdispersion=np.round(phi, 3).tolist(),  # (snapshot, sorted radius)
         n_resamples=n_b,
         seed=int(seed),
@@ -302,6 +347,48 @@ def bootstrap_series(
         percentiles=list(INTERVAL_PERCENTILES),
     )
     return result
+
+
+def bin_points(stats):
+    """The ``points`` (k,) a :func:`bin_statistics` was computed at, in their given order."""
+    points = np.empty(len(stats["bin_edges"]))
+    points[np.asarray(stats["bin_order"])] = np.asarray(stats["bin_edges"], dtype=float)
+    return points
+
+
+def _region_draws(stats0, enclosed0, m, region, sigma, n_b, rng):
+    """Each resample's region radius and gas at t0 inside it (:func:`bootstrap_series`).
+
+    ``stats0`` the onset snapshot's bin statistics, ``enclosed0`` (B, k) its resampled
+    enclosed masses at their points, ``m`` the number of retention radii, ``sigma`` (n,)
+    the scatter of each snapshot's centre (:func:`center_scatter`).
+    """
+    points = bin_points(stats0)
+    r_data = float(points[m + 1])
+    curve = np.concatenate(([m + 1], np.arange(m + 3, len(points))))
+    if region is None or sigma is None or len(curve) < 2 or not np.any(sigma > 0):
+        return {
+            "radius": np.full(n_b, r_data),
+            "gas_t0": enclosed0[:, m + 1],
+            "settings": {"varied": False},
+        }
+    sigma = np.asarray(sigma, dtype=float)
+    offsets = sigma[None, :, None] * rng.standard_normal((n_b, len(sigma), 3))
+    radius = region_radius_draws(
+        region["positions"], region["mass"], offsets, fraction=float(region["fraction"])
+    )
+    order = np.argsort(points[curve], kind="stable")
+    gas_t0, outside = enclosed_at_radii(points[curve][order], enclosed0[:, curve[order]], radius)
+    return {
+        "radius": radius,
+        "gas_t0": gas_t0,
+        "settings": {
+            "varied": True,
+            "center_sigma_pc": np.round(sigma, 4).tolist(),
+            "curve_radii_pc": np.round(np.sort(points[curve]), 6).tolist(),
+            "outside_curve": int(np.sum(outside)),
+        },
+    }
 
 
 def fit_resamples(
@@ -319,6 +406,8 @@ def fit_resamples(
     stars_per_bin=100,
     Mdot=0.0,
     point=None,
+    region_radius=None,
+    region_gas_t0=None,
     G=G_PC_KMS2_PER_MSUN,
 ):
     """The fits of docs/method.md sections 1.3-1.5 on B resampled series at once.
@@ -344,6 +433,11 @@ def fit_resamples(
         The extraction's options.
     point : dict, optional
         Point estimates (``R_pl_star`` starts the birth fit).
+    region_radius : (B,) float, optional
+        Each resample's region radius, pc (None: NaN, not counted as a failure).
+    region_gas_t0 : (B,) float, optional
+        Each resample's gas at t0 inside its region radius, Msun (None: the enclosed
+        mass at the region radius of ``enclosed``).
 
     Returns
     -------
@@ -411,7 +505,8 @@ def fit_resamples(
                 stars_per_bin=stars_per_bin,
             )
     m_star = float(np.sum(births["mass"]))
-    region_t0 = enclosed[:, i0, m + 1]
+    region_t0 = enclosed[:, i0, m + 1] if region_gas_t0 is None else np.asarray(region_gas_t0)
+    region_r = np.full(n_b, np.nan) if region_radius is None else np.asarray(region_radius)
     with np.errstate(divide="ignore", invalid="ignore"):
         r_cl = r_pl0 / R_PL0_OVER_R_CL
         draws = {
@@ -425,18 +520,31 @@ def fit_resamples(
             "kappa_sigma": kappa,
             "eta_r": r_star / r_pl0,
             "eta_sigma": sigma0 / np.sqrt(G * m0 / r_pl0),
+            "region_radius": region_r,
             "M_gas_region_t0": region_t0,
             "M_gas_total_t0": enclosed[:, i0, m + 2],
             "SFE_region": np.where(region_t0 > 0, m_star / region_t0, np.nan),
         }
     draws = {name: np.asarray(draws[name], dtype=float) for name in PARAMETERS}
-    finite = np.column_stack([np.isfinite(draws[p]) for p in PARAMETERS if p != "tau_col"])
+    # tau_col = inf is a resample without contraction; the region radius is no fit
+    fits = [p for p in PARAMETERS if p not in ("tau_col", "region_radius")]
+    finite = np.column_stack([np.isfinite(draws[p]) for p in fits])
     failed = ~np.all(finite, axis=1)
+    # why: the onset fit (no onset gas inside a retention radius: a resample of few
+    # coarse cells), else the two-phase fit (no snapshot after the peak, or f_cal
+    # F_ret,max >= 1), else another fit (the birth fits, M0)
+    onset = failed & ~np.isfinite(r_pl0)
+    two_phase = failed & ~onset & ~np.isfinite(draws["t_ge"])
+    reasons = {
+        "no_onset_gas_inside_a_radius": int(onset.sum()),
+        "two_phase_fit": int(two_phase.sum()),
+        "other": int((failed & ~onset & ~two_phase).sum()),
+    }
     return BootstrapResult(
         draws=draws,
         gas={"R_pl": r_pl, "S": s, "M_pl": m0[:, None] * s},
         retention=f_ret,
-        settings={"n_failed": int(failed.sum())},
+        settings={"n_failed": int(failed.sum()), "failed": reasons},
     )
 
 

@@ -72,6 +72,7 @@ class CalibrationSeries:
     births: dict
     truth: dict
     f_cal: float
+    region: dict | None = None
 
     def bootstrap(self, *, n_resamples, seed, **options):
         """:func:`dcaf_extract.bootstrap.bootstrap_series` of this series (``options``:
@@ -83,6 +84,7 @@ class CalibrationSeries:
             bins=self.bins,
             births=self.births,
             f_cal=self.f_cal,
+            region=self.region,
             n_resamples=n_resamples,
             seed=seed,
             **options,
@@ -311,6 +313,7 @@ def rough_series(
         },
         truth=truth,
         f_cal=float(res.benchmark["f_cal"]),
+        region=res.extra["region"],
     )
 
 

@@ -6,7 +6,9 @@ of a resample's bin masses from them (:func:`resample_bins`: ``"elements"`` for
 particles drawn with probability 1/N, ``"mass"`` for AMR cells drawn by mass), widened
 where the gas is clumpier than its elements (:func:`overdispersion`,
 :func:`widen_inside_radii`); over the series, the circular block bootstrap of the
-snapshots (:func:`block_weights`). Units: pc, Msun.
+snapshots (:func:`block_weights`); the analysis region found from the stars, redrawn
+about a centre that scatters as the series' track of centres says (:func:`center_scatter`,
+:func:`region_radius_draws`, :func:`enclosed_at_radii`). Units: pc, Msun.
 """
 
 import numpy as np
@@ -23,6 +25,10 @@ __all__ = [
     "widen_inside_radii",
     "default_block_length",
     "block_weights",
+    "REGION_CURVE_FACTORS",
+    "center_scatter",
+    "region_radius_draws",
+    "enclosed_at_radii",
 ]
 
 #: Gas resampling rules: "auto" = "mass" for AMR cells whose mass is spread over their
@@ -62,8 +68,9 @@ def bin_statistics(
     Returns
     -------
     dict of arrays: ``bin_order`` (argsort of ``points``), ``bin_edges`` (sorted points,
-    pc), ``bin_count``, ``bin_mass`` (Msun), ``bin_mass2`` (Msun^2), each per bin
-    (k + 1), ``bin_spread`` (bool: cell masses spread over their size), and with
+    pc), ``bin_count``, ``bin_mass`` (Msun), ``bin_mass2`` (Msun^2), ``bin_mass2_r2``
+    (sum of m^2 r^2, Msun^2 pc^2, for :func:`center_scatter`), each per bin (k + 1),
+    ``bin_spread`` (bool: cell masses spread over their size), and with
     ``sectors`` ``bin_sector_mass`` (Msun).
     """
     r = np.asarray(r, dtype=float)
@@ -75,6 +82,7 @@ def bin_statistics(
     count = np.zeros(nb, dtype=np.int64)
     msum = np.zeros(nb)
     m2 = np.zeros(nb)
+    m2r2 = np.zeros(nb)
     sector_mass = None if sectors is None else np.zeros(nb * N_SECTORS)
     for i in range(0, len(r), block):
         m = mass[i : i + block]
@@ -82,6 +90,7 @@ def bin_statistics(
         count += np.bincount(j, minlength=nb)
         msum += np.bincount(j, weights=m, minlength=nb)
         m2 += np.bincount(j, weights=m * m, minlength=nb)
+        m2r2 += np.bincount(j, weights=(m * r[i : i + block]) ** 2, minlength=nb)
         if sectors is not None:
             js = j * N_SECTORS + np.asarray(sectors[i : i + block], dtype=np.int64)
             sector_mass += np.bincount(js, weights=m, minlength=nb * N_SECTORS)
@@ -98,6 +107,7 @@ def bin_statistics(
         "bin_count": count,
         "bin_mass": msum,
         "bin_mass2": m2,
+        "bin_mass2_r2": m2r2,
         "bin_spread": np.bool_(spread),
     }
     if sector_mass is not None:
@@ -275,3 +285,140 @@ def block_weights(n_items, block, n_resamples, rng):
     idx = idx.reshape(n_resamples, -1)[:, :n_items]
     flat = (idx + n_items * np.arange(n_resamples)[:, None]).ravel()
     return np.bincount(flat, minlength=n_resamples * n_items).reshape(n_resamples, n_items)
+
+
+# --------------------------------------------------------------------- the region
+
+#: Radii, in units of the analysis region's radius, at which the per-snapshot analysis
+#: also counts the gas inside (besides the region radius itself), so that a resample
+#: whose region radius differs from the data's finds its gas at t0 by interpolation:
+#: 16 radii from 0.75 to 4/3 of the region radius, spaced by 3.7%.
+REGION_CURVE_FACTORS = tuple(float(0.75 * (16.0 / 9.0) ** (j / 16.0)) for j in range(17) if j != 8)
+
+
+def center_scatter(bins, phi):
+    """Per snapshot, the scatter (pc, per axis) of the analysis centre found on its gas.
+
+    The shrinking sphere (docs/method.md section 1.2.1) ends on the centre of mass of
+    the gas inside a sphere holding about half of it. For independent elements that
+    centre scatters per axis with s^2 = sum m^2 x^2 / M^2 = sum m^2 r^2 / (3 M^2) over
+    the elements inside (isotropic about the centre); gas clumpier than its elements
+    scatters it by phi times more in variance, phi the clumpiness of the share of the
+    gas inside that radius (:func:`overdispersion`: clumps of c elements make both c
+    times larger). Taken at the radius among the bins' points whose enclosed mass is
+    nearest half the snapshot's gas (and holds at least 16 elements).
+
+    Parameters
+    ----------
+    bins : list of dict
+        :func:`bin_statistics` of each snapshot, with ``bin_mass2_r2``.
+    phi : (n, k) float
+        :func:`overdispersion` at the sorted points (ones: independent elements).
+
+    Returns
+    -------
+    (n,) float; zeros where the statistics lack ``bin_mass2_r2``.
+    """
+    out = np.zeros(len(bins))
+    for i, b in enumerate(bins):
+        if "bin_mass2_r2" not in b:
+            continue
+        mass = np.asarray(b["bin_mass"], dtype=float)
+        m_in = np.cumsum(mass)[:-1]
+        s_in = np.cumsum(np.asarray(b["bin_mass2_r2"], dtype=float))[:-1]
+        n_in = np.cumsum(np.asarray(b["bin_count"]))[:-1]
+        use = np.isfinite(np.asarray(b["bin_edges"], dtype=float)) & (n_in >= 2 * N_SECTORS)
+        total = float(mass.sum())
+        if not use.any() or total <= 0:
+            continue
+        k = int(np.argmin(np.where(use, np.abs(m_in / total - 0.5), np.inf)))
+        out[i] = np.sqrt(float(phi[i, k]) * s_in[k] / (3.0 * m_in[k] ** 2))
+    return out
+
+
+def _mass_radius_rows(d, mass, fraction):
+    """Per row of distances ``d`` (R, N): the radius holding ``fraction`` of ``mass``
+    (N,), as :func:`dcaf_extract.retention.lagrangian_radii` (linear in the cumulative
+    mass from 0 at r = 0)."""
+    order = np.argsort(d, axis=1)
+    rs = np.take_along_axis(d, order, axis=1)
+    cum = np.cumsum(mass[order], axis=1)
+    target = fraction * cum[:, -1]
+    out = np.empty(len(d))
+    for k in range(len(d)):
+        out[k] = np.interp(
+            target[k], np.concatenate(([0.0], cum[k])), np.concatenate(([0.0], rs[k]))
+        )
+    return out
+
+
+def region_radius_draws(positions, masses, offsets, *, fraction, chunk=32):
+    """The region radius of each resample: the largest over the snapshots of the radius
+    holding ``fraction`` of the stellar mass present, about a displaced centre.
+
+    Parameters
+    ----------
+    positions : list of (N_i, 3) float
+        Each snapshot's stars relative to its analysis centre, pc (empty: no stars).
+    masses : list of (N_i,) float
+        Their masses, Msun.
+    offsets : (B, n, 3) float
+        Each resample's displacement of each snapshot's centre, pc (zeros: the data's
+        region radius, as :func:`dcaf_extract.region.region_radius` of the
+        :func:`dcaf_extract.region.stellar_mass_radius` of each snapshot).
+    fraction : float
+
+    Returns
+    -------
+    (B,) float
+        NaN where no snapshot holds stars.
+
+    Moving the centre by delta moves every distance, hence the mass radius, by at most
+    |delta|: only the snapshots that can hold a resample's largest radius are computed.
+    """
+    off = np.asarray(offsets, dtype=float)
+    n_b, n = off.shape[:2]
+    if len(positions) != n or len(masses) != n:
+        raise ValueError(f"region radius draws: {len(positions)} star sets for {n} snapshots")
+    base = np.full(n, np.nan)
+    sets = []
+    for i, (x, m) in enumerate(zip(positions, masses, strict=True)):
+        x = np.asarray(x, dtype=float).reshape(-1, 3)
+        m = np.asarray(m, dtype=float)
+        sets.append((x, m))
+        if len(m) and np.sum(m) > 0:
+            base[i] = _mass_radius_rows(np.linalg.norm(x, axis=1)[None, :], m, fraction)[0]
+    have = np.isfinite(base)
+    out = np.full(n_b, np.nan)
+    if not have.any():
+        return out
+    shift = np.linalg.norm(off, axis=2)  # (B, n)
+    floor = np.max(np.where(have, base[None, :] - shift, -np.inf), axis=1)  # (B,)
+    best = np.full(n_b, -np.inf)
+    for i in np.flatnonzero(have):
+        rows = np.flatnonzero(base[i] + shift[:, i] >= floor)
+        x, m = sets[i]
+        for start in range(0, len(rows), chunk):
+            sel = rows[start : start + chunk]
+            d = np.linalg.norm(x[None, :, :] - off[sel, i][:, None, :], axis=2)
+            best[sel] = np.maximum(best[sel], _mass_radius_rows(d, m, fraction))
+    out[:] = best
+    return out
+
+
+def enclosed_at_radii(radii, enclosed, at):
+    """Per row, the enclosed mass at ``at`` (B,) by linear interpolation in radius of
+    ``enclosed`` (B, K) at the sorted ``radii`` (K,); ``at`` outside them is taken at the
+    nearest end. Returns (values (B,), outside (B,) bool)."""
+    x = np.asarray(radii, dtype=float)
+    y = np.asarray(enclosed, dtype=float)
+    q = np.asarray(at, dtype=float)
+    if len(x) == 1:
+        return y[:, 0].copy(), q != x[0]
+    outside = (q < x[0]) | (q > x[-1])
+    qc = np.clip(q, x[0], x[-1])
+    j = np.clip(np.searchsorted(x, qc, side="right") - 1, 0, len(x) - 2)
+    span = x[j + 1] - x[j]
+    w = np.divide(qc - x[j], span, out=np.zeros_like(qc), where=span > 0)
+    rows = np.arange(len(q))
+    return (1.0 - w) * y[rows, j] + w * y[rows, j + 1], outside

@@ -201,7 +201,9 @@ class ExtractionResult:
         Snapshot reads this run performed (0 on a fully cached rerun).
     extra : dict
         ``radii``, ``f_ret``, ``cal`` (the retention arrays), ``bins`` (each snapshot's
-        :func:`dcaf_extract.bootstrap.bin_statistics`) and ``bootstrap`` (the
+        :func:`dcaf_extract.bootstrap.bin_statistics`), ``region`` (what the bootstrap
+        redraws the region from: :func:`dcaf_extract.series_fits.region_data`) and
+        ``bootstrap`` (the
         :class:`dcaf_extract.bootstrap.BootstrapResult`, or None).
     """
 
@@ -315,6 +317,7 @@ def _run_extraction(series, outdir, *, options, progress, extra_meta, spill_limi
             "f_ret": fit.f_ret,
             "cal": fit.cal,
             "bins": fit.bins,
+            "region": fit.region,
             "bootstrap": fit.boot,
         },
     )

@@ -222,6 +222,7 @@ INTERVAL_PARAMETERS = (
     "eta_r",
     "eta_sigma",
     "R_pl_ge",
+    "region_radius",
     "M_gas_region_t0",
     "M_gas_total_t0",
     "SFE_region",

@@ -13,7 +13,7 @@ from .births import BirthCollector, birth_parameters
 from .bootstrap import birth_arrays, bootstrap_series, interval_values
 from .gasfit import fit_global_mass, fit_two_phase, model_retention, reconstructed_retention
 
-__all__ = ["SeriesFit", "fit_series"]
+__all__ = ["SeriesFit", "fit_series", "region_data"]
 
 
 @dataclass
@@ -45,6 +45,8 @@ class SeriesFit:
     bins : list of dict
         Each snapshot's bin statistics, as the bootstrap resamples them.
     boot : BootstrapResult or None
+    region : dict or None
+        What the bootstrap redraws the region from (:func:`region_data`).
     """
 
     t_rel: np.ndarray
@@ -61,6 +63,7 @@ class SeriesFit:
     benchmark: dict
     bins: list
     boot: object = None
+    region: dict | None = None
 
     @property
     def model(self):
@@ -155,6 +158,7 @@ def fit_series(passes, options):
         "t_exp_residual": two.t_exp_residual,
     }
     bins = [{k: v for k, v in g.items() if k.startswith("bin_")} for g in gas]
+    region = region_data(passes, options)
     boot = None
     if options.bootstrap:
         boot = bootstrap_series(
@@ -173,6 +177,7 @@ def fit_series(passes, options):
             stars_per_bin=options.stars_per_bin,
             Mdot=options.Mdot,
             point=benchmark,
+            region=region,
         )
         benchmark.update(interval_values(boot.summary()))
     return SeriesFit(
@@ -190,4 +195,21 @@ def fit_series(passes, options):
         benchmark=benchmark,
         bins=bins,
         boot=boot,
+        region=region,
     )
+
+
+def region_data(passes, options):
+    """The ``region`` of :func:`dcaf_extract.bootstrap.bootstrap_series`: each snapshot's
+    stars about its centre (docs/method.md section 1.7.3), or None where the region is
+    not redrawn (a region radius or a fixed centre given by the user: a choice, not an
+    estimate)."""
+    if options.region_radius is not None or not (
+        isinstance(options.center, str) and options.center == "auto"
+    ):
+        return None
+    return {
+        "positions": [np.asarray(st["position"], dtype=float) for st in passes.stars],
+        "mass": [np.asarray(st["mass"], dtype=float) for st in passes.stars],
+        "fraction": float(options.region_fraction),
+    }

@@ -115,7 +115,9 @@ def analyse_gas(snapshot, center, *, cell_mass="auto", **context):
     return analyse_gas_arrays(gas_arrays(snapshot, center, cell_mass=cell_mass), **context)
 
 
-def _bin_statistics(rbins, mass, bin_mass, spread_enclosed_at_points=None, *, octant=None):
+def _bin_statistics(
+    rbins, r, mass, bin_mass, spread_enclosed_at_points=None, *, octant=None
+):  # fmt: skip
     """:func:`dcaf_extract.bootstrap.bin_statistics` at ``rbins.points`` from the
     elements' intervals (the same sums, without another search of the elements).
 
@@ -129,6 +131,7 @@ def _bin_statistics(rbins, mass, bin_mass, spread_enclosed_at_points=None, *, oc
     count = rbins.between_points(rbins.bin_count).astype(np.int64)
     msum = rbins.between_points(bin_mass)
     m2 = rbins.between_points(rbins.bin_sum(mass, mass))
+    m2r2 = rbins.between_points(rbins.bin_sum(mass, mass, r, r))
     spread = spread_enclosed_at_points is not None
     if spread:
         cum = np.asarray(spread_enclosed_at_points, dtype=float)[order]
@@ -140,6 +143,7 @@ def _bin_statistics(rbins, mass, bin_mass, spread_enclosed_at_points=None, *, oc
         "bin_count": count,
         "bin_mass": msum,
         "bin_mass2": m2,
+        "bin_mass2_r2": m2r2,
         "bin_spread": np.bool_(spread),
     }
     if octant is not None:
@@ -171,6 +175,7 @@ def analyse_gas_arrays(
     r_pl0=None,
     enclosed_t0=None,
     total_radius=None,
+    region_curve=None,
     G=G_PC_KMS2_PER_MSUN,
 ):
     """Per-snapshot gas work (docs/method.md sections 1.1-1.3) on the arrays of :func:`gas_arrays`.
@@ -191,6 +196,10 @@ def analyse_gas_arrays(
         Onset enclosed masses, Msun.
     total_radius : float, optional
         The radius inside which the cloud's whole mass is counted (pc; None = all gas).
+    region_curve : (K,) float, optional
+        More radii (pc) about the region radius at which the bin statistics also count
+        the gas (after the total radius), for the bootstrap's redrawn region
+        (:data:`dcaf_extract.bootstrap.REGION_CURVE_FACTORS`).
 
     Returns
     -------
@@ -204,6 +213,8 @@ def analyse_gas_arrays(
     h = arrays.get("cell_size")
     total = np.inf if total_radius is None else total_radius
     points = np.append(radii, [r_cal, edges[-1], total])
+    if region_curve is not None:
+        points = np.append(points, np.asarray(region_curve, dtype=float))
     # one search of every element among the edges and the points serves all the sums
     rbins = RadialBins(r, edges, points)
     bin_mass = rbins.bin_sum(mass)
@@ -213,7 +224,7 @@ def analyse_gas_arrays(
         spread = spread_enclosed(r, mass, h, np.concatenate((points, edges)))
         enclosed = spread[: len(points)]
     bins = _bin_statistics(
-        rbins, mass, bin_mass, enclosed if h is not None else None, octant=arrays.get("octant")
+        rbins, r, mass, bin_mass, enclosed if h is not None else None, octant=arrays.get("octant")
     )
     m = len(radii)
     out = {

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .bootstrap_resampling import REGION_CURVE_FACTORS
 from .region import (
     OFFSET_WARNING_FRACTION,
     CenterOffsetWarning,
@@ -527,8 +528,18 @@ def _onset_context(options):
 
 
 def _gas_context(onset, edges, options):
-    """The inputs of every snapshot's gas task (:func:`_gas_task`) from the onset."""
+    """The inputs of every snapshot's gas task (:func:`_gas_task`) from the onset.
+
+    Where the bootstrap redraws the region (found from the stars about centres found on
+    the gas: docs/method.md section 1.7.3), the gas is also counted at the radii of the
+    region curve about the region radius (with or without the bootstrap, so that one
+    cache serves both)."""
+    curve = None
+    auto = isinstance(options.center, str) and options.center == "auto"
+    if options.region_radius is None and auto:
+        curve = float(edges[-1]) * np.asarray(REGION_CURVE_FACTORS)
     return {
+        "region_curve": curve,
         "radii": np.asarray(onset["radii"], dtype=float),
         "r_cal": float(onset["r_cal"]),
         "edges": edges,

@@ -182,6 +182,12 @@ def test_unresampled_series_gives_the_point_estimates(extracted):
     n = len(rec["id"])
     pos = np.column_stack([rec["x"], rec["y"], rec["z"]])
     vel = np.column_stack([rec["vx"], rec["vy"], rec["vz"]])
+    # the region radius of the stars about the undisplaced centres is the data's
+    region = res.extra["region"]
+    zero = np.zeros((1, len(region["positions"]), 3))
+    r_region = bs.region_radius_draws(
+        region["positions"], region["mass"], zero, fraction=region["fraction"]
+    )
     one = bs.fit_resamples(
         times=TIMES - TIMES[i0],
         i0=i0,
@@ -191,6 +197,7 @@ def test_unresampled_series_gives_the_point_estimates(extracted):
         births={"r": np.linalg.norm(pos, axis=1), "velocity": vel, "mass": rec["mass"]},
         star_weights=np.ones((1, n), dtype=int),
         f_cal=0.1,
+        region_radius=r_region,
     )
     for name in bs.PARAMETERS:
         assert one.draws[name][0] == pytest.approx(b[name], rel=2e-6), name
@@ -211,12 +218,19 @@ def test_extraction_writes_intervals(extracted):
         lo, _, hi = (b[c] for c in bs.interval_names(name))
         assert 0 < hi - lo < 0.5 * abs(b[name]), name
         assert lo - (hi - lo) < b[name] < hi + (hi - lo), name
+    # the region found from the stars about centres found on the gas: redrawn (a 90%
+    # radius at a star of 800 equal masses: the displaced centres' radii lie mostly below)
+    lo, hi, r = b["region_radius_lo"], b["region_radius_hi"], b["region_radius"]
+    assert 0 < hi - lo < 0.05 * r and lo - (hi - lo) < r < hi + (hi - lo)
     # equal gas masses: the total is the same in every resample
     total = pytest.approx(b["M_gas_total_t0"], rel=1e-12)
     assert b["M_gas_total_t0_lo"] == total and b["M_gas_total_t0_hi"] == total
     prov = tables.read_provenance(out / "benchmark.ecsv")
     assert prov["bootstrap"]["n_resamples"] == 60 and prov["bootstrap"]["seed"] == 3
     assert prov["bootstrap"]["block"] == 3  # 16 snapshots after t0: round(16^(1/3))
+    region = prov["bootstrap"]["region"]
+    assert region["varied"] and len(region["center_sigma_pc"]) == len(TIMES)
+    assert region["outside_curve"] == 0
     assert prov["options"]["bootstrap"] == 60
     draws = tables.read_bootstrap(out)
     assert len(draws["resample"]) == 60
@@ -247,6 +261,19 @@ def test_rerun_is_identical_and_no_bootstrap_removes_its_files(series_dir, extra
     assert not (out / tables.BOOTSTRAP_FILE).exists()
     assert not (out / tables.BOOTSTRAP_GAS_FILE).exists()
     assert "M0_lo" not in tables.read_benchmark(out)
+
+
+def test_a_region_radius_given_is_held_fixed(series_dir, tmp_path):
+    """A region radius the user gives is a choice, not an estimate: every resample keeps
+    it, and its gas at t0 varies only by the gas resampling."""
+    opts = ExtractOptions(bootstrap=40, region_radius=6.0)
+    res = run_extraction(NpzSeries(series_dir), tmp_path, options=opts)
+    b = res.benchmark
+    assert b["region_radius_lo"] == b["region_radius_hi"] == 6.0
+    assert b["M_gas_region_t0_lo"] < b["M_gas_region_t0_hi"]
+    assert res.extra["region"] is None and not res.extra["bootstrap"].settings["region"]["varied"]
+    # no region curve in the bin statistics: the points are r_1..r_m, r_cal, region, total
+    assert len(res.extra["bins"][0]["bin_edges"]) == len(res.extra["radii"]) + 3
 
 
 @pytest.mark.parametrize(
@@ -407,6 +434,8 @@ def test_a_resample_without_onset_gas_inside_a_radius_has_no_retention_there():
     # the resample's onset fit is undefined too, and it counts as failed
     assert np.isnan(res.draws["R_pl0"][0]) and np.all(np.isfinite(res.draws["R_pl0"][1:]))
     assert res.settings["n_failed"] == 1
+    assert res.settings["failed"] == {"no_onset_gas_inside_a_radius": 1, "two_phase_fit": 0,
+                                      "other": 0}  # fmt: skip
 
 
 FIXTURES = Path(__file__).resolve().parents[2] / "fixtures"
@@ -430,6 +459,16 @@ def test_committed_torch_series_get_finite_intervals(fixture, tmp_path):
         if np.isfinite(float(row[p][0])):
             assert np.isfinite(lo) and lo <= hi, p
             assert np.isfinite(hi) or (p == "tau_col" and hi == np.inf), p
+    # the failed resamples, and why, are in the provenance: the plot files' onset gas is
+    # held by a few coarse cells (18 parcels of equal mass for the plot files), which
+    # leave no gas inside the innermost radius in (1 - 697 / 13930)^18 = 40% of the
+    # resamples and inside the second in 15%: 43% fail
+    boot = tables.read_provenance(out / "benchmark.ecsv")["bootstrap"]
+    assert boot["n_failed"] == sum(boot["failed"].values())
+    if fixture == "torch_plt":
+        assert boot["onset_parcels"] == 18
+        assert 0.33 <= boot["failed"]["no_onset_gas_inside_a_radius"] / 200 <= 0.53
+        assert boot["n_failed"] - boot["failed"]["no_onset_gas_inside_a_radius"] <= 20
     ret = Table.read(out / "retention.ecsv")
     ok = np.isfinite(ret["F_ret"])
     assert ok.any()
@@ -439,3 +478,80 @@ def test_committed_torch_series_get_finite_intervals(fixture, tmp_path):
         fin = np.isfinite(gas[name])
         assert np.all(np.isfinite(gas[f"{name}_lo"][fin])), name
         assert np.all(np.isfinite(gas[f"{name}_hi"][fin])), name
+
+
+# --------------------------------------------------------------------- the region
+
+
+def test_region_radius_draws_are_the_mass_radius_about_the_displaced_centre():
+    """Each resample's region radius is the largest over the snapshots of the 90%
+    stellar-mass radius about the displaced centre, as region.stellar_mass_radius gives
+    it (the snapshots the bound leaves out cannot hold the largest)."""
+    from dcaf_extract.region import region_radius, stellar_mass_radius
+
+    rng = np.random.default_rng(21)
+    positions = [np.zeros((0, 3))]  # a snapshot before the first star
+    positions += [rng.normal(scale=s, size=(n, 3)) for s, n in [(1.0, 7), (2.0, 40), (2.2, 45)]]
+    masses = [rng.uniform(0.1, 3.0, len(x)) for x in positions]
+    offsets = rng.normal(scale=0.5, size=(50, 4, 3))
+    offsets[0] = 0.0  # resample 0: the data
+    got = bs.region_radius_draws(positions, masses, offsets, fraction=0.9)
+    want = [
+        region_radius([stellar_mass_radius(x, m, o) for x, m, o in zip(positions, masses, off,
+                                                                         strict=True)])
+        for off in offsets
+    ]  # fmt: skip
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+    data = region_radius(
+        [stellar_mass_radius(x, m, np.zeros(3)) for x, m in zip(positions, masses, strict=True)]
+    )
+    assert got[0] == pytest.approx(data, rel=1e-12)
+    assert np.ptp(got) > 0.1  # the displacements move it
+    # a star set that moves by 1 pc: every distance, hence the radius, moves by at most 1 pc
+    one = bs.region_radius_draws(positions, masses, np.tile([1.0, 0, 0], (1, 4, 1)), fraction=0.9)
+    assert abs(one[0] - data) <= 1.0 + 1e-12
+    none = bs.region_radius_draws([np.zeros((0, 3))], [np.zeros(0)], np.zeros((3, 1, 3)),
+                                  fraction=0.9)  # fmt: skip
+    assert np.all(np.isnan(none))
+
+
+def test_enclosed_mass_at_a_drawn_radius_interpolates_the_curve():
+    radii = np.array([1.0, 2.0, 4.0])
+    enclosed = np.array([[10.0, 20.0, 30.0], [1.0, 2.0, 3.0]])
+    got, outside = bs.enclosed_at_radii(radii, enclosed, np.array([3.0, 0.5]))
+    np.testing.assert_allclose(got, [25.0, 1.0])  # linear in radius; below: the first
+    assert outside.tolist() == [False, True]
+    got, _ = bs.enclosed_at_radii(radii, enclosed, np.array([2.0, 4.0]))
+    np.testing.assert_allclose(got, [20.0, 3.0])  # at the nodes: the nodes
+
+
+def _clumpy_clouds(rng, n_clouds, n, clump):
+    """Clouds of n unit masses in clumps of ``clump`` about the origin: their bin
+    statistics (with octants) and the centre of mass of the gas inside the half-mass
+    radius, the point the shrinking sphere ends on."""
+    points = np.array([0.5, plummer.lagrangian_radius(0.5, 1.0), 2.0, np.inf])
+    stats, com = [], []
+    for _ in range(n_clouds):
+        x = _cloud(rng, n, clump)
+        r = np.linalg.norm(x, axis=1)
+        stats.append(bs.bin_statistics(r, np.ones(n), points,
+                                       sectors=bs.octant_index(x, np.zeros(3))))  # fmt: skip
+        com.append(x[r <= points[1]].mean(axis=0))
+    return stats, np.array(com)
+
+
+@pytest.mark.parametrize("clump", [1, 10])
+def test_center_scatter_is_that_of_the_centre_of_mass_of_clumpy_gas(clump):
+    """The centre of the gas inside the half-mass radius scatters from cloud to cloud as
+    center_scatter says from one cloud's statistics: sqrt(sum m^2 r^2 / 3) / M for
+    independent elements, times sqrt(phi) for clumps (phi ~ the clump size)."""
+    rng = np.random.default_rng(22)
+    stats, com = _clumpy_clouds(rng, 64, 20_000, clump)
+    sigma = bs.center_scatter(stats, bs.overdispersion(stats))
+    measured = com.std(axis=0, ddof=1).mean()  # per axis; 64 x 3 clouds: +-5%
+    assert np.median(sigma) == pytest.approx(measured, rel=0.25)
+    if clump > 1:  # the clumps widen it by about sqrt(10)
+        plain = bs.center_scatter(stats, np.ones((64, 4)))
+        assert np.median(sigma / plain) == pytest.approx(np.sqrt(clump), rel=0.3)
+    no_stat = [{k: v for k, v in s.items() if k != "bin_mass2_r2"} for s in stats]
+    assert np.all(bs.center_scatter(no_stat, np.ones((64, 4))) == 0.0)
