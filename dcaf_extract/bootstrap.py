@@ -29,6 +29,14 @@ then redoes every fit of sections 1.3-1.5 on it:
 3. **Stars** in the birth fits, with replacement (multinomial counts as weights).
    M_* and N_* are sums over the records and are not resampled.
 
+Where the extraction found the region itself (``region``), each resample also displaces
+every snapshot's centre by its scatter (:func:`center_scatter`: the centre of mass of
+the gas inside about half of it, widened by the clumpiness) and recomputes the region
+radius from the snapshots' own stars (:func:`region_radius_draws`); the gas at t0 inside
+it is the resampled gas inside the data's region radius plus the data's gas between the
+two radii, from the onset snapshot's gas counted at the region curve
+(:data:`REGION_CURVE_FACTORS`; docs/method.md section 1.7.3).
+
 The resampling schemes are in :mod:`dcaf_extract.bootstrap_resampling`, the batched
 fits (vectorised :mod:`dcaf_extract.gasfit` and :mod:`dcaf_extract.births`) in
 :mod:`dcaf_extract.bootstrap_fits`; this module drives them over a series
@@ -60,7 +68,6 @@ from .bootstrap_resampling import (
     block_weights,
     center_scatter,
     default_block_length,
-    enclosed_at_radii,
     enclosed_from_bins,
     octant_index,
     overdispersion,
@@ -92,7 +99,6 @@ __all__ = [
     "REGION_CURVE_FACTORS",
     "center_scatter",
     "region_radius_draws",
-    "enclosed_at_radii",
     "bin_points",
     "minimise_log_batch",
     "fit_onset_radius_batch",
@@ -236,8 +242,7 @@ def bootstrap_series(
         The fixed retention radii, pc.
     bins : list of dict
         Per snapshot, :func:`bin_statistics` with ``points`` = (r_1..r_m, r_cal,
-        region radius, total radius or inf), in that order, and optionally after them
-        the region radius times :data:`REGION_CURVE_FACTORS` (needed by ``region``).
+        region radius, total radius or inf), in that order.
     births : dict
         ``r`` (N,) birth radii (pc), ``velocity`` (N, 3) km/s, ``mass`` (N,) Msun.
     f_cal : float
@@ -261,8 +266,11 @@ def bootstrap_series(
         stellar mass fraction of the region. Each resample displaces every snapshot's
         centre by a normal draw of its scatter (:func:`center_scatter`, from the bin
         statistics and the clumpiness phi of the draws), recomputes the region
-        radius (:func:`region_radius_draws`) and takes the gas at t0 inside it from the
-        onset snapshot's resampled enclosed masses at the region curve's radii. None:
+        radius (:func:`region_radius_draws`) and takes the gas at t0 inside it as its
+        resampled gas inside the data's region radius plus the data's gas between the
+        two radii, on the onset snapshot's region curve (``curve_radii``,
+        ``curve_mass``: the gas inside the region radius times
+        :data:`REGION_CURVE_FACTORS`). None:
         the region radius is held fixed (given by the user, or about a fixed centre).
 
     Returns
@@ -361,12 +369,14 @@ def _region_draws(stats0, enclosed0, m, region, sigma, n_b, rng):
 
     ``stats0`` the onset snapshot's bin statistics, ``enclosed0`` (B, k) its resampled
     enclosed masses at their points, ``m`` the number of retention radii, ``sigma`` (n,)
-    the scatter of each snapshot's centre (:func:`center_scatter`).
+    the scatter of each snapshot's centre (:func:`center_scatter`). The gas inside a
+    resample's radius R is its resampled gas inside the data's region radius plus the
+    data's gas between the two radii (interpolated linearly in radius on the region
+    curve; beyond its ends, at the nearest end).
     """
     points = bin_points(stats0)
     r_data = float(points[m + 1])
-    curve = np.concatenate(([m + 1], np.arange(m + 3, len(points))))
-    if region is None or sigma is None or len(curve) < 2 or not np.any(sigma > 0):
+    if region is None or sigma is None or not np.any(np.asarray(sigma) > 0):
         return {
             "radius": np.full(n_b, r_data),
             "gas_t0": enclosed0[:, m + 1],
@@ -377,15 +387,20 @@ def _region_draws(stats0, enclosed0, m, region, sigma, n_b, rng):
     radius = region_radius_draws(
         region["positions"], region["mass"], offsets, fraction=float(region["fraction"])
     )
-    order = np.argsort(points[curve], kind="stable")
-    gas_t0, outside = enclosed_at_radii(points[curve][order], enclosed0[:, curve[order]], radius)
+    m_data = float(enclosed_from_bins(stats0["bin_mass"], stats0["bin_order"])[m + 1])
+    x = np.append(np.asarray(region["curve_radii"], dtype=float), r_data)
+    y = np.append(np.asarray(region["curve_mass"], dtype=float), m_data)
+    order = np.argsort(x, kind="stable")
+    x, y = x[order], y[order]
+    outside = (radius < x[0]) | (radius > x[-1])
+    gas_t0 = enclosed0[:, m + 1] + (np.interp(radius, x, y) - m_data)
     return {
         "radius": radius,
         "gas_t0": gas_t0,
         "settings": {
             "varied": True,
             "center_sigma_pc": np.round(sigma, 4).tolist(),
-            "curve_radii_pc": np.round(np.sort(points[curve]), 6).tolist(),
+            "curve_radii_pc": np.round(x, 6).tolist(),
             "outside_curve": int(np.sum(outside)),
         },
     }

@@ -8,7 +8,7 @@ where the gas is clumpier than its elements (:func:`overdispersion`,
 :func:`widen_inside_radii`); over the series, the circular block bootstrap of the
 snapshots (:func:`block_weights`); the analysis region found from the stars, redrawn
 about a centre that scatters as the series' track of centres says (:func:`center_scatter`,
-:func:`region_radius_draws`, :func:`enclosed_at_radii`). Units: pc, Msun.
+:func:`region_radius_draws`). Units: pc, Msun.
 """
 
 import numpy as np
@@ -28,7 +28,6 @@ __all__ = [
     "REGION_CURVE_FACTORS",
     "center_scatter",
     "region_radius_draws",
-    "enclosed_at_radii",
 ]
 
 #: Gas resampling rules: "auto" = "mass" for AMR cells whose mass is spread over their
@@ -289,8 +288,8 @@ def block_weights(n_items, block, n_resamples, rng):
 
 # --------------------------------------------------------------------- the region
 
-#: Radii, in units of the analysis region's radius, at which the per-snapshot analysis
-#: also counts the gas inside (besides the region radius itself), so that a resample
+#: Radii, in units of the analysis region's radius, inside which the onset snapshot's
+#: analysis also counts the gas (besides the region radius itself), so that a resample
 #: whose region radius differs from the data's finds its gas at t0 by interpolation:
 #: 16 radii from 0.75 to 4/3 of the region radius, spaced by 3.7%.
 REGION_CURVE_FACTORS = tuple(float(0.75 * (16.0 / 9.0) ** (j / 16.0)) for j in range(17) if j != 8)
@@ -404,21 +403,3 @@ def region_radius_draws(positions, masses, offsets, *, fraction, chunk=32):
             best[sel] = np.maximum(best[sel], _mass_radius_rows(d, m, fraction))
     out[:] = best
     return out
-
-
-def enclosed_at_radii(radii, enclosed, at):
-    """Per row, the enclosed mass at ``at`` (B,) by linear interpolation in radius of
-    ``enclosed`` (B, K) at the sorted ``radii`` (K,); ``at`` outside them is taken at the
-    nearest end. Returns (values (B,), outside (B,) bool)."""
-    x = np.asarray(radii, dtype=float)
-    y = np.asarray(enclosed, dtype=float)
-    q = np.asarray(at, dtype=float)
-    if len(x) == 1:
-        return y[:, 0].copy(), q != x[0]
-    outside = (q < x[0]) | (q > x[-1])
-    qc = np.clip(q, x[0], x[-1])
-    j = np.clip(np.searchsorted(x, qc, side="right") - 1, 0, len(x) - 2)
-    span = x[j + 1] - x[j]
-    w = np.divide(qc - x[j], span, out=np.zeros_like(qc), where=span > 0)
-    rows = np.arange(len(q))
-    return (1.0 - w) * y[rows, j] + w * y[rows, j + 1], outside

@@ -201,14 +201,20 @@ def fit_series(passes, options):
 
 def region_data(passes, options):
     """The ``region`` of :func:`dcaf_extract.bootstrap.bootstrap_series`: each snapshot's
-    stars about its centre (docs/method.md section 1.7.3), or None where the region is
+    stars about its centre and the onset gas inside the region curve's radii
+    (docs/method.md section 1.7.3), or None where the region is
     not redrawn (a region radius or a fixed centre given by the user: a choice, not an
     estimate)."""
-    if options.region_radius is not None or not (
-        isinstance(options.center, str) and options.center == "auto"
+    onset = passes.gas[passes.i0]
+    if (
+        options.region_radius is not None
+        or not (isinstance(options.center, str) and options.center == "auto")
+        or "region_curve_mass" not in onset
     ):
         return None
     return {
+        "curve_radii": np.asarray(onset["region_curve_radii"], dtype=float),
+        "curve_mass": np.asarray(onset["region_curve_mass"], dtype=float),
         "positions": [np.asarray(st["position"], dtype=float) for st in passes.stars],
         "mass": [np.asarray(st["mass"], dtype=float) for st in passes.stars],
         "fraction": float(options.region_fraction),

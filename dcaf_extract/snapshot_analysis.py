@@ -25,7 +25,7 @@ from .constants import G_PC_KMS2_PER_MSUN
 from .gasfit import fit_onset_radius, fit_retention_snapshot
 from .radial_bins import RadialBins, spread_enclosed
 from .region import DEFAULT_REGION_FRACTION, stellar_mass_radius
-from .retention import lagrangian_radii, radii_about
+from .retention import enclosed_mass, lagrangian_radii, radii_about
 from .shells import radial_profile, shell_volumes
 
 __all__ = [
@@ -197,9 +197,9 @@ def analyse_gas_arrays(
     total_radius : float, optional
         The radius inside which the cloud's whole mass is counted (pc; None = all gas).
     region_curve : (K,) float, optional
-        More radii (pc) about the region radius at which the bin statistics also count
-        the gas (after the total radius), for the bootstrap's redrawn region
-        (:data:`dcaf_extract.bootstrap.REGION_CURVE_FACTORS`).
+        More radii (pc) about the region radius inside which the gas is also counted
+        (``region_curve_radii``, ``region_curve_mass``), for the bootstrap's redrawn
+        region (the onset snapshot: :data:`dcaf_extract.bootstrap.REGION_CURVE_FACTORS`).
 
     Returns
     -------
@@ -213,8 +213,6 @@ def analyse_gas_arrays(
     h = arrays.get("cell_size")
     total = np.inf if total_radius is None else total_radius
     points = np.append(radii, [r_cal, edges[-1], total])
-    if region_curve is not None:
-        points = np.append(points, np.asarray(region_curve, dtype=float))
     # one search of every element among the edges and the points serves all the sums
     rbins = RadialBins(r, edges, points)
     bin_mass = rbins.bin_sum(mass)
@@ -235,6 +233,12 @@ def analyse_gas_arrays(
         "gas_mass_total": np.float64(mass.sum()),
         **bins,
     }
+    if region_curve is not None:
+        rc = np.asarray(region_curve, dtype=float)
+        out["region_curve_radii"] = rc
+        out["region_curve_mass"] = (
+            enclosed_mass(r, mass, rc) if h is None else spread_enclosed(r, mass, h, rc)
+        )
     has_pot = "potential" in arrays
     out["has_potential"] = np.bool_(has_pot)
     values = {"density": arrays["density"]}

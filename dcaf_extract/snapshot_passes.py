@@ -439,8 +439,13 @@ def run_passes(
 
     # pass 3: gas
     context = _gas_context(onset, edges, options)
-    gas_ctx = {"center": center, **context_json(context)}
-    keys = [snapshot_key(series, i, "gas", gas_ctx) for i in range(n)]
+    context0 = _onset_gas_context(context, edges, options)
+    keys = [
+        snapshot_key(
+            series, i, "gas", {"center": center, **context_json(context0 if i == i0 else context)}
+        )
+        for i in range(n)
+    ]
     spills = [None if star_keys[i] is None else (spill_keys[i], star_keys[i]) for i in range(n)]
     rules = [_centre_rule(center_of, found, i) for i in range(n)]
     # the onset snapshot here (from memory when it was just read) while the workers run
@@ -450,7 +455,7 @@ def run_passes(
     )
     results = [None] * n
     results[i0], nread = _gas_task(
-        series, i0, cache_dir, keys[i0], rules[i0], context, snap0, spills[i0]
+        series, i0, cache_dir, keys[i0], rules[i0], context0, snap0, spills[i0]
     )
     reads += nread
     del snap0
@@ -527,19 +532,21 @@ def _onset_context(options):
     }
 
 
-def _gas_context(onset, edges, options):
-    """The inputs of every snapshot's gas task (:func:`_gas_task`) from the onset.
-
-    Where the bootstrap redraws the region (found from the stars about centres found on
-    the gas: docs/method.md section 1.7.3), the gas is also counted at the radii of the
-    region curve about the region radius (with or without the bootstrap, so that one
-    cache serves both)."""
-    curve = None
+def _onset_gas_context(context, edges, options):
+    """The onset snapshot's gas-task inputs: ``context``, and where the bootstrap
+    redraws the region (found from the stars about centres found on the gas:
+    docs/method.md section 1.7.3) the radii of the region curve about the region
+    radius, inside which its gas is also counted (with or without the bootstrap, so
+    that one cache serves both)."""
     auto = isinstance(options.center, str) and options.center == "auto"
-    if options.region_radius is None and auto:
-        curve = float(edges[-1]) * np.asarray(REGION_CURVE_FACTORS)
+    if options.region_radius is not None or not auto:
+        return context
+    return {**context, "region_curve": float(edges[-1]) * np.asarray(REGION_CURVE_FACTORS)}
+
+
+def _gas_context(onset, edges, options):
+    """The inputs of every snapshot's gas task (:func:`_gas_task`) from the onset."""
     return {
-        "region_curve": curve,
         "radii": np.asarray(onset["radii"], dtype=float),
         "r_cal": float(onset["r_cal"]),
         "edges": edges,

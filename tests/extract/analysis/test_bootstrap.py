@@ -272,8 +272,6 @@ def test_a_region_radius_given_is_held_fixed(series_dir, tmp_path):
     assert b["region_radius_lo"] == b["region_radius_hi"] == 6.0
     assert b["M_gas_region_t0_lo"] < b["M_gas_region_t0_hi"]
     assert res.extra["region"] is None and not res.extra["bootstrap"].settings["region"]["varied"]
-    # no region curve in the bin statistics: the points are r_1..r_m, r_cal, region, total
-    assert len(res.extra["bins"][0]["bin_edges"]) == len(res.extra["radii"]) + 3
 
 
 @pytest.mark.parametrize(
@@ -396,7 +394,7 @@ def test_the_per_snapshot_analysis_keeps_the_bootstrap_statistics():
     ref = bs.bin_statistics(r, m, points, sectors=arrays["octant"])
     for key in ("bin_order", "bin_edges", "bin_count"):
         np.testing.assert_array_equal(out[key], ref[key], err_msg=key)
-    for key in ("bin_mass", "bin_mass2", "bin_sector_mass"):
+    for key in ("bin_mass", "bin_mass2", "bin_mass2_r2", "bin_sector_mass"):
         np.testing.assert_allclose(out[key], ref[key], rtol=1e-12, atol=1e-9, err_msg=key)
     np.testing.assert_allclose(out["bin_sector_mass"].sum(1), out["bin_mass"], rtol=1e-12)
 
@@ -515,14 +513,39 @@ def test_region_radius_draws_are_the_mass_radius_about_the_displaced_centre():
     assert np.all(np.isnan(none))
 
 
-def test_enclosed_mass_at_a_drawn_radius_interpolates_the_curve():
-    radii = np.array([1.0, 2.0, 4.0])
-    enclosed = np.array([[10.0, 20.0, 30.0], [1.0, 2.0, 3.0]])
-    got, outside = bs.enclosed_at_radii(radii, enclosed, np.array([3.0, 0.5]))
-    np.testing.assert_allclose(got, [25.0, 1.0])  # linear in radius; below: the first
-    assert outside.tolist() == [False, True]
-    got, _ = bs.enclosed_at_radii(radii, enclosed, np.array([2.0, 4.0]))
-    np.testing.assert_allclose(got, [20.0, 3.0])  # at the nodes: the nodes
+def test_the_gas_inside_a_redrawn_region_follows_the_onset_curve(extracted):
+    """A resample's gas at t0 inside its region radius R is its resampled gas inside the
+    data's region radius plus the data's gas between the two radii (the onset curve):
+    the same bootstrap with the region held fixed draws the same gas, and the
+    difference is the curve's."""
+    _out, res = extracted
+    region = res.extra["region"]
+    radii = np.asarray(region["curve_radii"])
+    np.testing.assert_allclose(radii / res.benchmark["region_radius"], bs.REGION_CURVE_FACTORS)
+    assert np.all(np.diff(region["curve_mass"][np.argsort(radii)]) >= 0)
+    rec = tables.read_births(_out)
+    pos = np.column_stack([rec["x"], rec["y"], rec["z"]])
+    kw = {"times": TIMES - TIMES[1], "i0": 1, "radii": res.extra["radii"],
+          "bins": res.extra["bins"], "f_cal": 0.1, "n_resamples": 80, "seed": 5,
+          "births": {"r": np.linalg.norm(pos, axis=1),
+                     "velocity": np.column_stack([rec["vx"], rec["vy"], rec["vz"]]),
+                     "mass": rec["mass"]}}  # fmt: skip
+    # a curve that rises by 1000 Msun per pc about the region radius, to see it
+    r_data, m_data = res.benchmark["region_radius"], res.benchmark["M_gas_region_t0"]
+    steep = {**region, "curve_mass": m_data + 1000.0 * (radii - r_data)}
+    moved = bs.bootstrap_series(**kw, region=steep)
+    held = bs.bootstrap_series(**kw)
+    r = moved.draws["region_radius"]
+    assert np.ptp(r) > 0 and np.all(held.draws["region_radius"] == r_data)
+    np.testing.assert_allclose(
+        moved.draws["M_gas_region_t0"] - held.draws["M_gas_region_t0"],
+        1000.0 * (r - r_data),
+        rtol=1e-9,
+        atol=1e-6,
+    )
+    # the rest of the resample is the same draw
+    np.testing.assert_array_equal(moved.draws["M0"], held.draws["M0"])
+    assert moved.settings["region"]["outside_curve"] == 0
 
 
 def _clumpy_clouds(rng, n_clouds, n, clump):

@@ -9,6 +9,8 @@ coverage of 200 seeds (docs/method.md section 1.7) widened by three standard err
 would be wrong.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -55,8 +57,8 @@ def test_the_noise_parameters_are_not_merely_wide(ideal):
         assert 0.45 < np.median(z) < 1.0, p
 
 
-#: the gas parameters judged on the rough series (the gas masses inside the region are
-#: planted about the true centre and region, which the extraction finds for itself)
+#: the gas parameters judged on the rough series (the region's are judged apart: the
+#: extraction finds the centre and region for itself, the planted ones are the true ones)
 ROUGH_GAS = ("R_pl0", "M0", "t_ff", "SFE", "F_ret_max", "tau_col", "t_exp", "R_pl_ge")
 N_ROUGH = 12
 
@@ -65,9 +67,11 @@ N_ROUGH = 12
 def rough(tmp_path_factory):
     work = tmp_path_factory.mktemp("rough")
     series = [bc.rough_series(seed, workdir=work) for seed in range(N_ROUGH)]
+    fixed = [dataclasses.replace(s, region=None) for s in series]  # the region held fixed
     return (
         bc.coverage(series, n_resamples=100, seed=0),
         bc.coverage(series, n_resamples=100, seed=0, overdispersed=False),
+        bc.coverage(fixed, n_resamples=100, seed=0),
     )
 
 
@@ -83,7 +87,7 @@ def test_rough_series_are_covered_because_the_clumpiness_is_counted(rough):
     weight left out); on 60 seeds 0.77, 0.53 and 0.85 (docs/method.md section 1.7.5).
     12 seeds give a standard error of about 0.1 on each coverage.
     """
-    widened, plain = rough
+    widened, plain, _ = rough
     assert widened["n"] == N_ROUGH
     mean_w = np.mean([widened["coverage"][p] for p in ROUGH_GAS])
     mean_p = np.mean([plain["coverage"][p] for p in ROUGH_GAS])
@@ -98,3 +102,34 @@ def test_rough_series_are_covered_because_the_clumpiness_is_counted(rough):
     assert 0.3 < np.median(z) < 1.0
     # the total of the written single-precision masses is not resampled: exact
     assert widened["coverage"]["M_gas_total_t0"] == 1.0
+
+
+#: the region's parameters on the rough series
+ROUGH_REGION = ("region_radius", "M_gas_region_t0", "SFE_region")
+
+
+@pytest.mark.slow
+def test_rough_region_is_covered_because_the_centre_is_redrawn(rough):
+    """The region of a rough series is found from its stars about centres found on its
+    clumpy, drifting gas; the planted region is about the true centre. Redrawing each
+    snapshot's centre by its scatter (docs/method.md section 1.7.3) covers the region
+    radius and the gas inside it; held fixed, the region's gas is covered far less.
+
+    Measured on these 12 seeds: coverage 0.50 of region_radius, M_gas_region_t0 and
+    SFE_region, median |z| of M_gas_region_t0 0.78; with the region held fixed 0.00,
+    0.33, 0.33 and median |z| 1.91. On 60 seeds 0.63 each (held fixed: 0.37; docs/
+    benchmarks.md). 12 seeds give a standard error of about 0.14 on a coverage; the
+    median |z| separates the two far more clearly.
+    """
+    widened, _, fixed = rough
+    cov = {p: widened["coverage"][p] for p in ROUGH_REGION}
+    assert all(0.4 <= c <= 0.9 for c in cov.values()), cov
+    assert cov["M_gas_region_t0"] == cov["SFE_region"]  # M_* is not resampled
+    z = np.median(np.abs(widened["z"]["M_gas_region_t0"]))
+    assert 0.4 < z < 1.3, z
+    # held fixed: the planted region gas lies further out, and is covered less often
+    z_fixed = np.median(np.abs(fixed["z"]["M_gas_region_t0"]))
+    assert z_fixed > z + 0.5, (z_fixed, z)
+    assert fixed["coverage"]["M_gas_region_t0"] < cov["M_gas_region_t0"]
+    # a region radius held fixed has an interval of zero width: not the planted one
+    assert fixed["coverage"]["region_radius"] == 0.0
