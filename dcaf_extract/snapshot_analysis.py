@@ -115,9 +115,7 @@ def analyse_gas(snapshot, center, *, cell_mass="auto", **context):
     return analyse_gas_arrays(gas_arrays(snapshot, center, cell_mass=cell_mass), **context)
 
 
-def _bin_statistics(
-    rbins, r, mass, bin_mass, spread_enclosed_at_points=None, *, octant=None
-):  # fmt: skip
+def _bin_statistics(rbins, mass, bin_mass, spread_enclosed_at_points=None, *, octant=None):
     """:func:`dcaf_extract.bootstrap.bin_statistics` at ``rbins.points`` from the
     elements' intervals (the same sums, without another search of the elements).
 
@@ -131,7 +129,7 @@ def _bin_statistics(
     count = rbins.between_points(rbins.bin_count).astype(np.int64)
     msum = rbins.between_points(bin_mass)
     m2 = rbins.between_points(rbins.bin_sum(mass, mass))
-    m2r2 = rbins.between_points(rbins.bin_sum(mass, mass, r, r))
+    m2r2 = rbins.between_points(rbins.bin_sum(mass, mass, of_r=np.square))
     spread = spread_enclosed_at_points is not None
     if spread:
         cum = np.asarray(spread_enclosed_at_points, dtype=float)[order]
@@ -222,7 +220,7 @@ def analyse_gas_arrays(
         spread = spread_enclosed(r, mass, h, np.concatenate((points, edges)))
         enclosed = spread[: len(points)]
     bins = _bin_statistics(
-        rbins, r, mass, bin_mass, enclosed if h is not None else None, octant=arrays.get("octant")
+        rbins, mass, bin_mass, enclosed if h is not None else None, octant=arrays.get("octant")
     )
     m = len(radii)
     out = {

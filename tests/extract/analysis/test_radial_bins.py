@@ -128,7 +128,7 @@ def test_bootstrap_bins_from_the_same_search(rng, spread):
     h = rng.uniform(0.01, 0.5, len(r)) if spread else None
     bins = RadialBins(r, edges, POINTS)
     enclosed = spread_enclosed(r, m, h, POINTS) if spread else None
-    got = _bin_statistics(bins, r, m, bins.bin_sum(m), enclosed)
+    got = _bin_statistics(bins, m, bins.bin_sum(m), enclosed)
     want = bin_statistics(r, m, POINTS, cell_size=h, enclosed=enclosed)
     assert got.keys() == want.keys()
     for key in ("bin_order", "bin_edges", "bin_count", "bin_spread"):
