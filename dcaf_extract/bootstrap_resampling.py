@@ -396,10 +396,42 @@ def region_radius_draws(positions, masses, offsets, *, fraction, chunk=32):
     best = np.full(n_b, -np.inf)
     for i in np.flatnonzero(have):
         rows = np.flatnonzero(base[i] + shift[:, i] >= floor)
-        x, m = sets[i]
-        for start in range(0, len(rows), chunk):
-            sel = rows[start : start + chunk]
-            d = np.linalg.norm(x[None, :, :] - off[sel, i][:, None, :], axis=2)
-            best[sel] = np.maximum(best[sel], _mass_radius_rows(d, m, fraction))
+        if len(rows):
+            x, m = sets[i]
+            got = _displaced_mass_radius(x, m, off[rows, i], base[i], fraction, chunk)
+            best[rows] = np.maximum(best[rows], got)
     out[:] = best
+    return out
+
+
+def _displaced_mass_radius(x, m, offsets, r_data, fraction, chunk):
+    """The ``fraction`` mass radius of stars ``x`` (N, 3), masses ``m``, about each of
+    ``offsets`` (R, 3), whose radius about the origin is ``r_data``.
+
+    A displacement by at most D moves the radius by at most D: the stars further than
+    3 D inside it are inside it about every displaced centre and count by their mass
+    alone, the stars further than 3 D outside it never count, and only the others are
+    sorted (all of them where the crossing would fall below the first of those).
+    """
+    r = np.linalg.norm(x, axis=1)
+    reach = 3.0 * float(np.max(np.linalg.norm(offsets, axis=1)))
+    inner = r < r_data - reach
+    near = ~inner & (r <= r_data + reach)
+    target = fraction * float(np.sum(m))
+    m_inner = float(np.sum(m[inner]))
+    xs, ms = x[near], m[near]
+    out = np.empty(len(offsets))
+    for start in range(0, len(offsets), chunk):
+        sl = slice(start, start + chunk)
+        d = np.linalg.norm(xs[None, :, :] - offsets[sl][:, None, :], axis=2)
+        order = np.argsort(d, axis=1)
+        rs = np.take_along_axis(d, order, axis=1)
+        cum = m_inner + np.cumsum(ms[order], axis=1)
+        for k in range(len(d)):
+            j = int(np.searchsorted(cum[k], target, side="left"))
+            if j == 0 or j >= len(cum[k]):  # the crossing is not between two near stars
+                full = np.linalg.norm(x - offsets[sl][k], axis=1)[None, :]
+                out[start + k] = _mass_radius_rows(full, m, fraction)[0]
+            else:
+                out[start + k] = np.interp(target, cum[k, j - 1 : j + 1], rs[k, j - 1 : j + 1])
     return out

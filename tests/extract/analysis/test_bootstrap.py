@@ -511,6 +511,14 @@ def test_region_radius_draws_are_the_mass_radius_about_the_displaced_centre():
     none = bs.region_radius_draws([np.zeros((0, 3))], [np.zeros(0)], np.zeros((3, 1, 3)),
                                   fraction=0.9)  # fmt: skip
     assert np.all(np.isnan(none))
+    # many stars, small displacements: only the stars near the radius are sorted, the
+    # same radii; equal masses, whose 90% falls on a star
+    for mass in (rng.uniform(0.1, 3.0, 5000), np.full(5000, 0.5)):
+        x = rng.normal(size=(5000, 3))
+        small = rng.normal(scale=0.02, size=(40, 1, 3))
+        got = bs.region_radius_draws([x], [mass], small, fraction=0.9)
+        want = [stellar_mass_radius(x, mass, o[0]) for o in small]
+        np.testing.assert_allclose(got, want, rtol=1e-12)
 
 
 def test_the_gas_inside_a_redrawn_region_follows_the_onset_curve(extracted):
