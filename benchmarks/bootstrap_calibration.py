@@ -19,6 +19,13 @@ of the distances of the 16th and 84th percentiles from the median.
     .venv/bin/python benchmarks/bootstrap_calibration.py --generator rough --seeds 60 \
         --n-gas 6000 --n-snapshots 12 --field-cells 128   # a field that spans the cloud
     .venv/bin/python benchmarks/bootstrap_calibration.py --stability 20 --resamples 50 100 200
+    .venv/bin/python benchmarks/bootstrap_calibration.py --centre-scatter --seeds 20 \
+        --n-gas 6000 --n-snapshots 12
+
+Centre scatter (``--centre-scatter``): rough series written and extracted; per snapshot,
+the error of the centre the extraction found (``profiles.h5``) about the generator's
+true centre, per axis, in units of the bootstrap's centre scatter s_i
+(:func:`dcaf_extract.bootstrap.center_scatter`; docs/method.md section 1.7.3).
 """
 
 import argparse
@@ -94,6 +101,53 @@ def _stability(args):
         print(f"{p:18s} " + "  ".join(cells))
 
 
+def _centre_scatter(args):
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    import h5py
+
+    from dcaf_extract.bootstrap import center_scatter, overdispersion
+    from dcaf_extract.pipeline import run_extraction
+    from dcaf_extract.series import SnapshotSeries
+    from dcaf_extract.synthetic import StarFormation, benchmark_gas, default_times, write_series
+
+    gas = benchmark_gas()
+    times = default_times(gas, args.n_snapshots)
+    cells = 32 if args.field_cells is None else args.field_cells
+    z = []
+    for seed in range(args.first_seed, args.first_seed + args.seeds):
+        tmp = Path(tempfile.mkdtemp(prefix="dcaf_centre_"))
+        try:
+            written = write_series(
+                tmp / "snapshots", layout="starforge", gas=gas,
+                stars=StarFormation(M_star=300.0), times_myr=times, seed=seed,
+                n_gas=args.n_gas, realism="rough", roughness=Roughness(field_cells=cells),
+            )  # fmt: skip
+            res = run_extraction(SnapshotSeries.open(tmp / "snapshots"), tmp / "extract")
+            with h5py.File(tmp / "extract" / "profiles.h5", "r") as f:
+                snaps = f["snapshots"]
+                found = np.array([snaps[k]["center"][()] for k in sorted(snaps)])
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+        bins = res.extra["bins"]
+        sigma = center_scatter(bins, overdispersion(bins))
+        z.append((found - written.centers) / sigma[:, None])
+    z = np.array(z)  # (seed, snapshot, axis)
+    print(
+        f"centre error / s_i, per axis: {args.seeds} rough seeds, {args.n_gas} gas "
+        f"particles, {args.n_snapshots} snapshots"
+    )
+    rms_all, rms_end = np.sqrt(np.mean(z**2)), np.sqrt(np.mean(z[:, -3:] ** 2))
+    inside = np.mean(np.abs(z) < 1)
+    print(
+        f"rms over all snapshots {rms_all:.2f}, over the last three {rms_end:.2f}, "
+        f"within one s_i {inside:.2f}"
+    )
+    print("rms by snapshot", " ".join(f"{v:.2f}" for v in np.sqrt(np.mean(z**2, axis=(0, 2)))))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=200)
@@ -111,8 +165,15 @@ def main():
         help="rough generator: cells per side of the fluctuation field's periodic grid "
         "(default that of dcaf_extract.bootstrap_calibration.rough_series)",
     )
+    ap.add_argument(
+        "--centre-scatter",
+        action="store_true",
+        help="the found centres' errors in units of the bootstrap's centre scatter",
+    )
     args = ap.parse_args()
-    if args.stability:
+    if args.centre_scatter:
+        _centre_scatter(args)
+    elif args.stability:
         _stability(args)
     else:
         _coverage(args)
