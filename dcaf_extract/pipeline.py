@@ -203,8 +203,7 @@ class ExtractionResult:
         ``radii``, ``f_ret``, ``cal`` (the retention arrays), ``bins`` (each snapshot's
         :func:`dcaf_extract.bootstrap.bin_statistics`), ``region`` (what the bootstrap
         redraws the region from: :func:`dcaf_extract.series_fits.region_data`) and
-        ``bootstrap`` (the
-        :class:`dcaf_extract.bootstrap.BootstrapResult`, or None).
+        ``bootstrap`` (the :class:`dcaf_extract.bootstrap.BootstrapResult`, or None).
     """
 
     benchmark: dict

@@ -202,9 +202,8 @@ def fit_series(passes, options):
 def region_data(passes, options):
     """The ``region`` of :func:`dcaf_extract.bootstrap.bootstrap_series`: each snapshot's
     stars about its centre and the onset gas inside the region curve's radii
-    (docs/method.md section 1.7.3), or None where the region is
-    not redrawn (a region radius or a fixed centre given by the user: a choice, not an
-    estimate)."""
+    (docs/method.md section 1.7.3), or None where the region is not redrawn (a region
+    radius or a fixed centre given by the user: a choice, not an estimate)."""
     onset = passes.gas[passes.i0]
     if (
         options.region_radius is not None
