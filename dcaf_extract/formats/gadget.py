@@ -331,6 +331,17 @@ def snapshot_files(path, dialect):
         raise SnapshotError(
             f"{path}: multi-file snapshot of {count} files is missing {', '.join(missing)}"
         )
+    extra = sorted(
+        (int(k["k"]), p.name)
+        for p in first.parent.iterdir()
+        if (k := _MULTI_RE.match(p.name)) and k["prefix"] == m["prefix"] and int(k["k"]) >= count
+    )
+    if extra:
+        raise SnapshotError(
+            f"{path}: NumFilesPerSnapshot = {count}, but {', '.join(n for _, n in extra)} "
+            f"{'is' if len(extra) == 1 else 'are'} there too (from another write of this "
+            "snapshot?), whose particles would be left out"
+        )
     return files
 
 

@@ -9,7 +9,9 @@ says what the readers will find (:mod:`dcaf_extract.formats.gadget_read`).
 """
 
 from dataclasses import dataclass
+from pathlib import Path
 
+import h5py
 import numpy as np
 
 from ..snapshot import SnapshotError, SnapshotValueError
@@ -131,6 +133,68 @@ def _star_fields(path, f, g, dialect):
     return fields, mass, table, t_field
 
 
+def _check_no_rows(path, f, group, ptype):
+    """A type the Header counts 0 of holds no rows (else its particles would be dropped)."""
+    if group not in f or not isinstance(f[group], h5py.Group):
+        return
+    for name, dset in f[group].items():
+        if isinstance(dset, h5py.Dataset) and dset.shape and dset.shape[0] > 0:
+            raise SnapshotValueError(
+                path,
+                f"{group}/{name}",
+                f"{dset.shape[0]} entries, the Header's NumPart_ThisFile[{ptype}] says 0 "
+                "(the Header and the particles disagree)",
+            )
+
+
+#: Header entries every file of one snapshot shares with its first file
+_SAME_IN_EVERY_FILE = ("Time", "NumFilesPerSnapshot", "NumPart_Total", "NumPart_Total_HighWord")
+
+
+def _check_same_snapshot(path, attrs, first, first_attrs):
+    """A file of a multi-file snapshot is of the same snapshot as its first file."""
+    for key in _SAME_IN_EVERY_FILE:
+        if key not in attrs and key not in first_attrs:
+            continue
+        mine, theirs = attrs.get(key), first_attrs.get(key)
+        if mine is None or theirs is None or not np.array_equal(np.ravel(mine), np.ravel(theirs)):
+            raise SnapshotError(
+                f"{path}: Header {key} = {_show(mine)}, but {Path(first).name} of the same "
+                f"snapshot says {_show(theirs)}: a file of another snapshot or run"
+            )
+
+
+def _show(value):
+    if value is None:
+        return "(missing)"
+    flat = np.ravel(value)
+    return f"{flat[0]!r}" if flat.size == 1 else str(flat.tolist())
+
+
+def _check_totals(files, header, summed, ptypes):
+    """The Header's NumPart_Total (+ HighWord) equals the files' NumPart_ThisFile summed."""
+    if header is None or "NumPart_Total" not in header:
+        return
+    low = np.ravel(np.asarray(header["NumPart_Total"])).astype(np.uint64)
+    high = np.ravel(np.asarray(header.get("NumPart_Total_HighWord", np.zeros_like(low))))
+    if low.shape != (6,) or high.shape != (6,):
+        raise SnapshotValueError(
+            files[0],
+            "Header/NumPart_Total",
+            f"shape {low.shape} (HighWord {high.shape}), expected 6 counts",
+        )
+    total = (high.astype(np.uint64) << np.uint64(32)) + low
+    for ptype in ptypes:
+        if int(total[ptype]) != int(summed[ptype]):
+            where = "the file holds" if len(files) == 1 else f"its {len(files)} files hold"
+            raise SnapshotValueError(
+                files[0],
+                "Header/NumPart_Total",
+                f"{int(total[ptype])} PartType{ptype} particles, but {where} "
+                f"{int(summed[ptype])} (NumPart_ThisFile)",
+            )
+
+
 def validate_layout(files, dialect):
     """Check the groups and fields against the Header counts (h5py metadata only).
 
@@ -145,6 +209,8 @@ def validate_layout(files, dialect):
     mass_table = []  # MassTable[0] of the files without one
     star_table = []  # MassTable[star_type] of the files whose stars have no mass block
     k_star = dialect.star_type
+    counts_this = []  # NumPart_ThisFile of every file
+    first_header = None
     for path in files:
         with open_file(path) as f:
             problem, _ = header_problem(f, dialect)
@@ -158,9 +224,15 @@ def validate_layout(files, dialect):
                     f"{this.dtype} of shape {this.shape}, expected 6 integers",
                 )
             this = this.astype(np.int64)
+            if path != files[0]:
+                _check_same_snapshot(path, f["Header"].attrs, files[0], first_header)
+            else:
+                first_header = dict(f["Header"].attrs)
+            counts_this.append(this)
             for ptype in (GAS_TYPE, k_star):
                 count = this[ptype]
                 if count == 0:
+                    _check_no_rows(path, f, f"PartType{ptype}", ptype)
                     continue
                 group = f"PartType{ptype}"
                 if group not in f:
@@ -189,6 +261,7 @@ def validate_layout(files, dialect):
                     _check_dataset(path, group, name, g[name], count, ptype)
             gas_counts.append(int(this[GAS_TYPE]))
             star_counts.append(int(this[k_star]))
+    _check_totals(files, first_header, np.sum(counts_this, axis=0), (GAS_TYPE, k_star))
     if sum(gas_counts) == 0:
         raise SnapshotError(f"{files[0]}: snapshot has no gas (PartType{GAS_TYPE}) particles")
     if any(var_mass) and not all(var_mass):
