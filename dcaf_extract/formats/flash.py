@@ -226,6 +226,12 @@ def check_files(path, part_path):
         missing = [name for name in _REQUIRED_GRID if name not in f]
         if missing:
             raise SnapshotError(f"{path}: FLASH file lacks {', '.join(repr(m) for m in missing)}")
+        ndim = _dimensionality(f)
+        if ndim is not None and ndim != 3:
+            raise SnapshotError(
+                f"{path}: a {ndim}-D FLASH run ('integer scalars' dimensionality = {ndim}); "
+                "D-CAF reads 3-D runs only"
+            )
         names = [n.decode("ascii", "ignore").strip() for n in f["unknown names"][:].ravel()]
         for var in ("dens",):
             if var not in names or var not in f:
@@ -254,6 +260,8 @@ def check_files(path, part_path):
             )
         precision = str(f["dens"].dtype)
         chk_particles = "localnp" in f and n_particles(f) > 0
+        if chk_particles:
+            _check_particle_table(f, path)
     if part_path is not None:
         with open_file(part_path) as g:
             if "bounding box" in g:
@@ -270,6 +278,8 @@ def check_files(path, part_path):
                     f"{part_path}: localnp has {g['localnp'].shape[0]} blocks, "
                     f"the plot file {path.name} has {nblocks}"
                 )
+            if n_particles(g):
+                _check_particle_table(g, part_path)
             t_part = float(scalar(g, "real scalars", "time", part_path))
         t_plot = read_time_myr(path) * MYR_S
         if not np.isclose(t_part, t_plot, rtol=1e-12, atol=0.0):
@@ -278,6 +288,27 @@ def check_files(path, part_path):
                 f"{t_plot / MYR_S} Myr"
             )
     return has_gpot, chk_particles, precision
+
+
+def _dimensionality(f):
+    """The run's dimensionality from ``integer scalars`` (None where FLASH did not say)."""
+    if "integer scalars" not in f:
+        return None
+    for row in f["integer scalars"][:]:
+        if row["name"].decode("ascii", "ignore").strip() == "dimensionality":
+            return int(row["value"])
+    return None
+
+
+def _check_particle_table(g, path):
+    """``tracer particles`` has one column per ``particle names`` entry (h5py metadata)."""
+    shape, n_names = g["tracer particles"].shape, g["particle names"].shape[0]
+    if len(shape) != 2 or shape[1] != n_names:
+        raise SnapshotValueError(
+            path,
+            "tracer particles",
+            f"shape {shape}, expected (n, {n_names}): one column per 'particle names' entry",
+        )
 
 
 _GRID_SOURCE_NAMES = {

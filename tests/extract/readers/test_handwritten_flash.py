@@ -1,0 +1,104 @@
+"""FLASH 4 plot and particle files written by hand with h5py (not by D-CAF's writer):
+the names padded with spaces as FLASH pads them, one leaf block, and the variants a
+real run may have. Every problem is one error naming the file."""
+
+import h5py
+import numpy as np
+import pytest
+
+from dcaf_extract.cli import main as cli_main
+from dcaf_extract.formats import torch
+from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.snapshot import SnapshotError
+
+PC_CM, MSUN_G, MYR_S = 3.085677581491367e18, 1.988409870698051e33, 3.15576e13
+L = 4 * PC_CM
+NXB = 4
+PARTICLE_NAMES = ("creation_time", "csgm", "mass", "posx", "posy", "posz", "tag")
+PARTICLE_NAMES += ("velx", "vely", "velz")
+
+
+def scalars(items, kind):
+    dt = np.dtype([("name", "S80"), ("value", kind)])
+    return np.array([(k.ljust(80).encode(), v) for k, v in items], dtype=dt)
+
+
+def write_plot(path, t_myr, *, ndim=3):
+    """One leaf block covering the domain, ``dens`` and ``gpot``."""
+    nzb = NXB if ndim == 3 else 1
+    with h5py.File(path, "w") as f:
+        f["real scalars"] = scalars([("time", t_myr * MYR_S), ("dt", 1e10)], "f8")
+        f["integer scalars"] = scalars(
+            [("nxb", NXB), ("nyb", NXB), ("nzb", nzb), ("dimensionality", ndim)], "i4"
+        )
+        edges = [(a, lo) for a in "xyz" for lo in ("min", "max")]
+        f["real runtime parameters"] = scalars(
+            [(f"{a}{m}", 0.0 if m == "min" else L) for a, m in edges], "f8"
+        )
+        f["refine level"] = np.array([1], np.int32)
+        f["node type"] = np.array([1], np.int32)
+        f["gid"] = np.full((1, 15), -1, np.int32)
+        f["bounding box"] = np.array([[[0.0, L]] * 3])
+        f["block size"] = np.array([[L] * 3])
+        f["coordinates"] = np.array([[L / 2] * 3])
+        f["unknown names"] = np.array([[b"dens"], [b"gpot"]], dtype="S4")
+        f["dens"] = np.full((1, nzb, NXB, NXB), 1e-21, np.float32)
+        f["gpot"] = np.full((1, nzb, NXB, NXB), -1e10, np.float32)
+
+
+def write_particles(path, t_myr, n, *, names=PARTICLE_NAMES):
+    with h5py.File(path, "w") as f:
+        f["real scalars"] = scalars([("time", t_myr * MYR_S)], "f8")
+        f["localnp"] = np.array([n], np.int32)
+        f["particle names"] = np.array([[x.ljust(24).encode()] for x in names], dtype="S24")
+        table = np.zeros((n, len(names)))
+        col = {x: i for i, x in enumerate(names)}
+        for k, a in enumerate("xyz"):
+            table[:, col[f"pos{a}"]] = L / 2 + 0.1 * PC_CM * (k + 1) * np.arange(n)
+        table[:, col["mass"]] = MSUN_G
+        table[:, col["tag"]] = np.arange(1, n + 1)
+        f["tracer particles"] = table
+
+
+@pytest.fixture
+def run_dir(tmp_path):
+    d = tmp_path / "run"
+    d.mkdir()
+    for i in range(3):
+        write_plot(d / f"torch_hdf5_plt_cnt_{i:04d}", float(i))
+        write_particles(d / f"torch_hdf5_part_{i:04d}", float(i), 2 * i + 1)
+    return d
+
+
+def test_hand_written_flash_files_read(run_dir):
+    s = SnapshotSeries.open(run_dir)
+    assert len(s) == 3 and [s.n_stars(i) for i in range(3)] == [1, 3, 5]
+    snap = s[1]
+    assert snap.gas.n == NXB**3 and snap.stars.n == 3
+    np.testing.assert_allclose(snap.gas.mass.sum(), 1e-21 * L**3 / MSUN_G, rtol=1e-6)
+
+
+def test_particle_table_narrower_than_its_names(run_dir, capsys):
+    """10 names, 9 columns: before, info passed and run ended in an IndexError traceback."""
+    path = run_dir / "torch_hdf5_part_0001"
+    with h5py.File(path, "r+") as f:
+        table = f["tracer particles"][:, :-1]
+        del f["tracer particles"]
+        f["tracer particles"] = table
+    with pytest.raises(SnapshotError, match=r"torch_hdf5_part_0001: tracer particles: shape"):
+        torch.read_snapshot(run_dir / "torch_hdf5_plt_cnt_0001", particle_file=path)
+    assert cli_main(["run", str(run_dir), "-o", str(run_dir.parent / "out")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("dcaf-extract run: error: ") and "expected (n, 10)" in err
+    assert not (run_dir.parent / "out" / "benchmark.ecsv").exists()
+
+
+def test_a_two_dimensional_run_is_named(tmp_path, capsys):
+    """Before: 'leaf cells cover 0 of the domain (a broken block tree)'."""
+    d = tmp_path / "run2d"
+    d.mkdir()
+    write_plot(d / "torch_hdf5_plt_cnt_0000", 0.0, ndim=2)
+    write_particles(d / "torch_hdf5_part_0000", 0.0, 1)
+    assert cli_main(["info", str(d)]) == 1
+    err = capsys.readouterr().err
+    assert "torch_hdf5_plt_cnt_0000: a 2-D FLASH run ('integer scalars' dimensionality = 2)" in err
