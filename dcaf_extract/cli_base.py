@@ -5,7 +5,11 @@ Each subcommand lives in its own module (``<package>.commands.<name>``) with
 subparser. User errors (``ValueError``, ``OSError``) are printed as one line
 ``<prog> <command>: error: <message>`` with exit status 1; Ctrl-C exits 130;
 a closed output pipe (``dcaf-sim grid --dry-run --json | head``) ends the
-command quietly with status 141, as a killed-by-SIGPIPE tool would.
+command quietly with status 141, as a killed-by-SIGPIPE tool would. Warnings are
+one line each too, ``<prog> <command>: warning: <message>``; one that differs from
+an earlier one only by the file it names (``run/snapshot_007.hdf5: no
+UnitLength_In_CGS ...``) is counted rather than repeated, and the count is printed
+at the end (:class:`WarningLines`).
 
 The conventions every subcommand follows are in CONTRIBUTING.md ("Command
 lines"): ``-o/--output`` for what it writes, ``--no-progress`` (also spelled
@@ -24,6 +28,7 @@ import math
 import os
 import re
 import sys
+import warnings
 
 from . import __version__
 
@@ -31,6 +36,7 @@ __all__ = [
     "HelpFormatter",
     "PROGRESS_HELP",
     "RawDescriptionHelpFormatter",
+    "WarningLines",
     "add_former_name",
     "add_progress_argument",
     "build_parser",
@@ -209,6 +215,46 @@ def configure_logging(prog):
         logging.getLogger(name).setLevel(logging.INFO)
 
 
+class WarningLines:
+    """Show warnings as one line, ``<prefix>: warning: <message>``, on stderr.
+
+    A message that repeats an earlier one of the same category but for another file
+    (the text after its leading ``PATH: `` is the same: one warning per snapshot of a
+    series) is counted, not printed; :meth:`summary` then prints one line per such
+    warning saying for how many more files it was given.
+    """
+
+    def __init__(self, prefix):
+        self.prefix = prefix
+        self.texts = {}  # (category, message without its path) -> the messages given
+
+    @staticmethod
+    def _without_path(text):
+        head, sep, rest = text.partition(": ")
+        return rest if sep and (os.sep in head or "." in head) and " " not in head else text
+
+    def show(self, message, category, filename, lineno, file=None, line=None):
+        """The ``warnings.showwarning`` hook."""
+        text = str(message)
+        key = (category, self._without_path(text))
+        if key in self.texts:
+            self.texts[key].add(text)
+            return
+        self.texts[key] = {text}
+        print(f"{self.prefix}: warning: {text}", file=sys.stderr)
+
+    def summary(self):
+        """One line per warning given for more files than the one printed."""
+        for (category, _), texts in self.texts.items():
+            n = len(texts) - 1
+            if n:
+                print(
+                    f"{self.prefix}: warning: the same {category.__name__} for {n} more "
+                    f"file{'s' if n > 1 else ''}",
+                    file=sys.stderr,
+                )
+
+
 def run_cli(parser, argv):
     """Parse ``argv`` and run the chosen subcommand; return the exit status.
 
@@ -231,8 +277,14 @@ def run_cli(parser, argv):
             file=sys.stderr,
         )
         return 1
+    shown = WarningLines(f"{parser.prog} {args.command}")
     try:
-        status = int(args.handler(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = shown.show
+            try:
+                status = int(args.handler(args) or 0)
+            finally:
+                shown.summary()
         sys.stdout.flush()  # a closed pipe shows here rather than at exit
         return status
     except BrokenPipeError:

@@ -1,5 +1,7 @@
 """Mistyped options and values: the message names the subcommand, the flag and the problem."""
 
+from pathlib import Path
+
 import pytest
 
 from .conftest import cli
@@ -55,3 +57,30 @@ def test_an_ensemble_refuses_a_run_file_given_twice(tmp_path):
         "dcaf-sim analyze: error: ./a.h5 is given twice (as a.h5 before); an ensemble takes "
         "each realization once\n"
     )
+
+
+def test_a_warning_for_every_snapshot_is_one_line_and_a_count(tmp_path):
+    """A Header without code units warns for every file: before, two lines of Python's
+    warning format per file and per read (92 lines for 9 snapshots); now the first, then
+    how many more files had the same warning."""
+    import shutil
+
+    import h5py
+
+    fixtures = Path(__file__).resolve().parents[1] / "fixtures" / "starforge_single"
+    run = tmp_path / "run"
+    shutil.copytree(fixtures, run)
+    names = sorted(p.name for p in run.glob("snapshot_*.hdf5"))
+    for name in names:
+        with h5py.File(run / name, "r+") as f:
+            for key in ("UnitLength_In_CGS", "UnitMass_In_CGS", "UnitVelocity_In_CGS"):
+                del f["Header"].attrs[key]
+    r = cli("dcaf-extract", "info", run, "--no-progress")
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.splitlines()
+    assert lines == [
+        f"dcaf-extract info: warning: {run / names[0]}: no UnitLength_In_CGS, UnitMass_In_CGS, "
+        "UnitVelocity_In_CGS in the Header; assuming STARFORGE code units (pc, Msun, m/s)",
+        f"dcaf-extract info: warning: the same UnitsFallbackWarning for {len(names) - 1} more "
+        "files",
+    ]
