@@ -144,10 +144,20 @@ class GasConfig:
 
     @functools.cached_property
     def background(self):
-        """The :class:`dcaf_sim.background.Background` of this table (built once)."""
+        """The :class:`dcaf_sim.background.Background` of this table (built once).
+
+        A law that reads files (a gas table) reads them here: its errors name the
+        ``[gas]`` key of the file (``[gas] table: RUN/gas.ecsv: missing column 't'``).
+        """
         from .background import background_from_dict
 
-        return background_from_dict(self.to_dict())
+        try:
+            return background_from_dict(self.to_dict())
+        except ValueError as exc:
+            keys = ", ".join(self.input_files())
+            if not keys:
+                raise
+            raise ValueError(f"[gas] {keys}: {exc}") from None
 
     def input_files(self):
         """The files its law reads: label -> path (e.g. the gas table)."""

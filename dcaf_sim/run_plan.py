@@ -11,12 +11,22 @@ import numpy as np
 
 from . import formation, timesteps
 
-__all__ = ["Schedule", "make_background", "make_birth_plan", "make_schedule"]
+__all__ = ["Schedule", "make_background", "make_birth_plan", "make_schedule", "read_births_table"]
 
 
 def make_background(gas):
     """The background of a ``[gas]`` config (:class:`dcaf_sim.config.GasConfig`), built once."""
     return gas.background
+
+
+def read_births_table(path):
+    """The ``[stars] births`` table (a births.ecsv); its errors name that key."""
+    from dcaf_extract.tables import read_births
+
+    try:
+        return read_births(path)
+    except ValueError as exc:
+        raise ValueError(f"[stars] births: {exc}") from None
 
 
 def make_birth_plan(config, background):
@@ -43,9 +53,7 @@ def make_birth_plan(config, background):
         "gas_scale_radius0": gas_radius0,
     }
     if s.births is not None:
-        from dcaf_extract.tables import read_births
-
-        births = read_births(s.births)
+        births = read_births_table(s.births)
         return formation.gradual_from_births(
             births, masses=s.births_masses, phase_space=s.births_phase_space, rng=rng, **phase
         )

@@ -109,6 +109,7 @@ def main(args):
     from dcaf_sim.config import config_from_extract, load_config
     from dcaf_sim.engine import is_complete
     from dcaf_sim.run import run_model
+    from dcaf_sim.run_plan import read_births_table
 
     if (args.config is None) == (args.from_extract is None):
         raise ValueError("give either CONFIG.toml or --from-extract OUTDIR (exactly one)")
@@ -121,6 +122,12 @@ def main(args):
             "applies to --from-extract only (a CONFIG.toml says [gas] parameters)",
         )
         config = load_config(args.config, run=overrides)
+        try:  # the tables it names are read now, before anything starts
+            config.gas.background  # noqa: B018 (built once, kept for the run)
+            if config.stars.births is not None:
+                read_births_table(config.stars.births)
+        except ValueError as exc:
+            raise ValueError(f"config {args.config}: {exc}") from None
     else:
         values = {key: default for key, default in RUN_OPTIONS.values()}
         values.update(overrides)

@@ -117,7 +117,8 @@ class TabulatedLaw(TimeLaw):
             raise ValueError(
                 "a tabulated background continues past its table by the series' fitted "
                 "two-phase law (after = 'parameterized'), and there is none: put the "
-                "extraction's benchmark.ecsv beside the gas table (or pass continuation=), "
+                "extraction's benchmark.ecsv beside the gas table (or give the two-phase "
+                "keys as continuation), "
                 "or set after = 'hold' or 'error'"
             )
         self.after = after

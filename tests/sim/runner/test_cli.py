@@ -72,6 +72,39 @@ def test_errors_are_one_line(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    ("table", "key", "problem"),
+    [
+        ("gas", "[gas] table", "not a readable ECSV table"),
+        ("gas", "[gas] table", "missing column 't'"),
+        ("births", "[stars] births", "not a readable ECSV table"),
+        ("births", "[stars] births", "missing column 'id'"),
+    ],
+)
+def test_a_table_that_is_not_a_dcaf_table_names_its_key(tmp_path, capsys, table, key, problem):
+    """Before: the table's error without the config or the key that named the table."""
+    path = tmp_path / "t.ecsv"
+    if "ECSV" in problem:
+        path.write_text("t M_pl R_pl\n0 1 1\n")  # a plain text table
+    else:  # an ECSV table of something else
+        path.write_text(
+            "# %ECSV 1.0\n# ---\n# datatype:\n# - {name: a, datatype: float64}\na\n1.0\n"
+        )
+    cfg = tmp_path / "run.toml"
+    if table == "gas":
+        text = TOML.replace('law = "parameterized"', 'law = "tabulated"\ntable = "t.ecsv"\n')
+        for line in ("M0 = 300.0", "R_pl0 = 1.0", "t_exp = 0.5", "F_ret_max = 2.0"):
+            text = text.replace(line, "")
+    else:
+        text = TOML.replace('n_stars = 40\nimf = "equal"\nmass_total = 40.0', 'births = "t.ecsv"')
+    cfg.write_text(text)
+    assert cli.main(["run", str(cfg), "-o", str(tmp_path / "x.h5")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"dcaf-sim run: error: config {cfg}: {key}: {path}: {problem}"), err
+    assert len(err.splitlines()) == 1
+    assert not (tmp_path / "x.h5").exists()
+
+
 def test_petar_missing_is_one_line_before_anything_runs(tmp_path, capsys, monkeypatch):
     import dcaf_sim.integrators.petar as petar_module
 
