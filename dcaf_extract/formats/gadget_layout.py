@@ -133,11 +133,25 @@ def _star_fields(path, f, g, dialect):
     return fields, mass, table, t_field
 
 
+def _open_group(path, f, group):
+    """``f[group]``, every member of which can be opened (no dangling soft or external link)."""
+    g = f[group]
+    for name in g:
+        try:
+            g[name]
+        except (KeyError, OSError) as exc:
+            raise SnapshotError(
+                f"{path}: {group}/{name} cannot be opened (a dangling soft or external "
+                f"link?): {exc}"
+            ) from None
+    return g
+
+
 def _check_no_rows(path, f, group, ptype):
     """A type the Header counts 0 of holds no rows (else its particles would be dropped)."""
     if group not in f or not isinstance(f[group], h5py.Group):
         return
-    for name, dset in f[group].items():
+    for name, dset in _open_group(path, f, group).items():
         if isinstance(dset, h5py.Dataset) and dset.shape and dset.shape[0] > 0:
             raise SnapshotValueError(
                 path,
@@ -240,7 +254,7 @@ def validate_layout(files, dialect):
                         f"{path}: Header says {count} PartType{ptype} particles but the file "
                         f"has no {group} group"
                     )
-                g = f[group]
+                g = _open_group(path, f, group)
                 for name in GAS_FIELDS if ptype == GAS_TYPE else STAR_FIELDS:
                     if name not in g:
                         raise SnapshotError(f"{path}: {group}/{name} missing")

@@ -163,3 +163,21 @@ def test_header_total_high_word_and_int64_counts(tmp_path):
     snap = starforge.read_snapshot(path)
     assert snap.time == ref.time and snap.stars.n == 3
     np.testing.assert_array_equal(snap.gas.position, ref.gas.position)
+
+
+@pytest.mark.parametrize(
+    "link",
+    [h5py.SoftLink("/nowhere"), h5py.ExternalLink("gone.hdf5", "/PartType0/Density")],
+    ids=["soft", "external"],
+)
+def test_a_dangling_link_in_a_particle_group_is_named(tmp_path, capsys, link):
+    """Before: a KeyError traceback from h5py."""
+    path = tmp_path / "snapshot_000.hdf5"
+    write_single(path, 0.001, 3)
+    with h5py.File(path, "r+") as f:
+        del f["PartType0/Density"]
+        f["PartType0/Density"] = link
+    with pytest.raises(SnapshotError, match=r"PartType0/Density cannot be opened \(a dangling"):
+        starforge.read_snapshot(path)
+    assert cli_main(["info", str(tmp_path)]) == 1
+    assert "snapshot_000.hdf5: PartType0/Density cannot be opened" in capsys.readouterr().err
