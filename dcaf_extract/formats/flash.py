@@ -162,10 +162,35 @@ def open_file(path):
         ) from exc
 
 
+def _dataset(f, name, path):
+    """``f[name]``; a SnapshotError naming it when it is a dangling soft or external link."""
+    try:
+        return f[name]
+    except (KeyError, OSError) as exc:
+        raise SnapshotError(
+            f"{path}: '{name}' cannot be opened (a dangling soft or external link?): {exc}"
+        ) from None
+
+
+def _check_links(f, names, path):
+    """Every one of ``names`` that the file has can be opened."""
+    for name in names:
+        if name in f:
+            _dataset(f, name, path)
+
+
 def scalar(f, table, name, path):
     if table not in f:
         raise SnapshotError(f"{path}: no '{table}' dataset (not a FLASH file)")
-    data = f[table][:]
+    dset = _dataset(f, table, path)
+    fields = dset.dtype.names or ()
+    if "name" not in fields or "value" not in fields or dset.ndim != 1:
+        raise SnapshotValueError(
+            path,
+            table,
+            f"{dset.dtype} of shape {dset.shape}, not FLASH's table of (name, value) records",
+        )
+    data = dset[:]
     for row in data:
         if row["name"].decode("ascii", "ignore").strip() == name:
             return row["value"]
@@ -226,6 +251,7 @@ def check_files(path, part_path):
         missing = [name for name in _REQUIRED_GRID if name not in f]
         if missing:
             raise SnapshotError(f"{path}: FLASH file lacks {', '.join(repr(m) for m in missing)}")
+        _check_links(f, (*_REQUIRED_GRID, "dens", "gpot", *_REQUIRED_PARTICLES), path)
         ndim = _dimensionality(f)
         if ndim is not None and ndim != 3:
             raise SnapshotError(
@@ -259,6 +285,9 @@ def check_files(path, part_path):
                 f"{dshape} like 'dens'",
             )
         precision = str(f["dens"].dtype)
+        m = GRID_RE.match(Path(path).name)
+        if m is not None and m["kind"] == "chk":
+            _check_particles_present(f, path)
         chk_particles = "localnp" in f and n_particles(f) > 0
         if chk_particles:
             _check_particle_table(f, path)
@@ -266,6 +295,8 @@ def check_files(path, part_path):
         with open_file(part_path) as g:
             if "bounding box" in g:
                 raise SnapshotError(f"{part_path}: is a FLASH grid file, not a particle file")
+            _check_links(g, _REQUIRED_PARTICLES, part_path)
+            _check_particles_present(g, part_path)
             # a file without particles may have neither (FLASH writes only localnp then)
             required = _REQUIRED_PARTICLES if n_particles(g) else ("localnp",)
             missing = [name for name in required if name not in g]
@@ -298,6 +329,20 @@ def _dimensionality(f):
         if row["name"].decode("ascii", "ignore").strip() == "dimensionality":
             return int(row["value"])
     return None
+
+
+def _check_particles_present(g, path):
+    """``particle names`` and ``tracer particles`` come together, and are there when
+    ``localnp`` counts particles (else the particles would be read as none)."""
+    has_names, has_table = "particle names" in g, "tracer particles" in g
+    counted = int(np.sum(g["localnp"][()], dtype=np.int64)) if "localnp" in g else 0
+    if has_names != has_table or (counted > 0 and not has_table):
+        present = "'particle names'" if has_names else "no 'particle names'"
+        raise SnapshotError(
+            f"{path}: {present} but {'a' if has_table else 'no'} 'tracer particles' table"
+            + (f", while localnp counts {counted} particles" if counted else "")
+            + ": a damaged particle file"
+        )
 
 
 def _check_particle_table(g, path):
@@ -506,7 +551,8 @@ def read_particle_columns(src, columns, *, optional=(), what="a TORCH file"):
 
 def particle_names(g):
     """The ``particle names`` of an open FLASH file (the columns of ``tracer particles``)."""
-    return [n.decode("ascii", "ignore").strip() for n in g["particle names"][:, 0]]
+    # FLASH writes (n, 1) strings; a writer of (n,) strings means the same
+    return [n.decode("ascii", "ignore").strip() for n in g["particle names"][:].ravel()]
 
 
 def pair_particle_files(plots, times, particles):

@@ -102,3 +102,46 @@ def test_a_two_dimensional_run_is_named(tmp_path, capsys):
     assert cli_main(["info", str(d)]) == 1
     err = capsys.readouterr().err
     assert "torch_hdf5_plt_cnt_0000: a 2-D FLASH run ('integer scalars' dimensionality = 2)" in err
+
+
+def test_particle_names_without_a_table_are_not_read_as_no_particles(run_dir):
+    """Before: 'particle names' without 'tracer particles' (or localnp counting particles)
+    was read as a snapshot without stars, in silence."""
+    path = run_dir / "torch_hdf5_part_0002"
+    with h5py.File(path, "r+") as f:
+        del f["tracer particles"]
+    with pytest.raises(
+        SnapshotError,
+        match=r"torch_hdf5_part_0002: 'particle names' but no 'tracer particles' table, "
+        r"while localnp counts 5 particles",
+    ):
+        SnapshotSeries.open(run_dir).n_stars(2)
+    assert cli_main(["info", str(run_dir)]) == 1
+
+
+def test_one_dimensional_particle_names_read_the_same(run_dir):
+    """(n,) names rather than FLASH's (n, 1): before, 'too many indices' without a file."""
+    path = run_dir / "torch_hdf5_part_0002"
+    plot = run_dir / "torch_hdf5_plt_cnt_0002"
+    ref = torch.read_snapshot(plot, particle_file=path)
+    with h5py.File(path, "r+") as f:
+        names = f["particle names"][:, 0]
+        del f["particle names"]
+        f["particle names"] = names
+    snap = torch.read_snapshot(plot, particle_file=path)
+    np.testing.assert_array_equal(snap.stars.position, ref.stars.position)
+
+
+def test_dangling_link_and_a_scalars_table_of_another_shape_are_named(run_dir):
+    """Before: h5py's KeyError and numpy's IndexError tracebacks."""
+    plot = run_dir / "torch_hdf5_plt_cnt_0001"
+    with h5py.File(plot, "r+") as f:
+        del f["dens"]
+        f["dens"] = h5py.SoftLink("/nowhere")
+    with pytest.raises(SnapshotError, match=r"plt_cnt_0001: 'dens' cannot be opened \(a dangling"):
+        torch.read_snapshot(plot, particle_file=run_dir / "torch_hdf5_part_0001")
+    with h5py.File(plot, "r+") as f:
+        del f["real scalars"]
+        f["real scalars"] = np.array([1.0, 2.0])
+    with pytest.raises(SnapshotError, match=r"plt_cnt_0001: real scalars: float64 of shape"):
+        torch.read_time_myr(plot)
