@@ -37,6 +37,20 @@ def _call(fn, *args, **options):
     return fn(*args, **{k: v for k, v in options.items() if k in params})
 
 
+def _other_code(directory, code):
+    """``"; it holds starforge snapshots (...)"`` when another detectable format finds
+    snapshots in ``directory`` (for the error of a ``code`` that found none), else ""."""
+    others = [c for c in formats.detectable() if c != code]
+    try:
+        found, _, scan = formats.detect(directory, codes=others)
+    except (SnapshotError, ValueError):
+        return ""
+    return (
+        f"; it holds {found} snapshots ({scan.members[0].path.name}, ...): give --code {found} "
+        "or leave --code out (code=None in Python) to detect the format"
+    )
+
+
 class SnapshotSeries:
     """A time-ordered series of snapshots of one run.
 
@@ -129,7 +143,9 @@ class SnapshotSeries:
         raise_broken(found, directory)
         paths = found.snapshots
         if not paths:
-            raise SnapshotError(f"{directory}: no {code} snapshots found")
+            raise SnapshotError(
+                f"{directory}: no {code} snapshots found{_other_code(directory, code)}"
+            )
         member_options = found.options()
         times = np.array(
             [_call(module.read_time_myr, p, **options, **member_options[p]) for p in paths],

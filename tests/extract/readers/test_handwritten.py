@@ -181,3 +181,14 @@ def test_a_dangling_link_in_a_particle_group_is_named(tmp_path, capsys, link):
         starforge.read_snapshot(path)
     assert cli_main(["info", str(tmp_path)]) == 1
     assert "snapshot_000.hdf5: PartType0/Density cannot be opened" in capsys.readouterr().err
+
+
+def test_the_wrong_code_says_which_code_the_directory_holds(snapdirs, capsys):
+    """Before: 'no torch snapshots found', and nothing on what is there."""
+    assert cli_main(["info", str(snapdirs), "--code", "torch"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err == (
+        f"dcaf-extract info: error: {snapdirs}: no torch snapshots found; it holds starforge "
+        "snapshots (snapdir_000, ...): give --code starforge or leave --code out (code=None "
+        "in Python) to detect the format"
+    )
