@@ -73,6 +73,7 @@ See docs/config.md for an example.
 
 import copy
 import functools
+import logging
 import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -84,6 +85,8 @@ from .gas.registry import DEFAULT_PROFILE, LAWS, PROFILES
 from .gas.schema import COMMON, GAS_PARAMETERS, split_gas_table, upgrade_gas_table
 from .integrators.base import DEFAULT_INTEGRATOR, INTEGRATORS
 from .parameters import check_values
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "GasConfig",
@@ -576,7 +579,11 @@ def config_from_extract(
         raise ValueError("bootstrap parameters need the parameterized gas (--gas parameterized)")
     outdir = Path(outdir)
     if not outdir.is_dir():
-        raise ValueError(f"extraction directory {outdir} does not exist")
+        what = "is a file" if outdir.exists() else "does not exist"
+        raise ValueError(
+            f"extraction directory {outdir} {what}: give the directory 'dcaf-extract run "
+            "-o' wrote (it holds benchmark.ecsv)"
+        )
     bench = read_benchmark(outdir)
     gas_table = {"law": gas, **LAWS[gas].from_extraction(outdir, bench)}
     if "t_ff" in bench and bench["t_ff"] > 0:
@@ -595,6 +602,13 @@ def config_from_extract(
     if births and births_file.exists():
         stars["births"] = str(births_file.resolve())
     else:
+        if births:
+            log.warning(
+                "%s has no births.ecsv: the stars are M_star = %.4g Msun formed at a "
+                "constant rate from 0 to t_ge, not the extraction's birth times and masses",
+                outdir,
+                bench["M_star"],
+            )
         stars["mass_total"] = bench["M_star"]
     # the extraction's description of the model; its N_star (the stars of the simulation
     # the extraction read) is not the run's count, which the run records itself

@@ -149,6 +149,21 @@ def test_from_extract(tmp_path, extract_dir):
     assert len(plan) == 50 and plan.id[0] == 100 and plan.total_mass == pytest.approx(100.0)
 
 
+def test_from_extract_says_what_it_did_without_births(tmp_path, extract_dir, caplog):
+    """Before: a lost births.ecsv silently made the stars a constant-rate M_star."""
+    (tmp_path / "births.ecsv").unlink()
+    with caplog.at_level("WARNING", logger="dcaf_sim.config"):
+        cfg = config_from_extract(tmp_path, t_end=2.0)
+    assert cfg.stars.births is None and cfg.stars.mass_total == extract_dir["M_star"]
+    assert f"{tmp_path} has no births.ecsv: the stars are M_star = " in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="dcaf_sim.config"):
+        config_from_extract(tmp_path, t_end=2.0, births=False)  # asked for: no warning
+    assert caplog.text == ""
+    with pytest.raises(ValueError, match=r"benchmark\.ecsv is a file: give the directory"):
+        config_from_extract(tmp_path / "benchmark.ecsv")
+
+
 @pytest.mark.parametrize(
     "stars",
     [
