@@ -8,6 +8,7 @@ interrupted run resumes where it stopped and gives identical tables.
 import logging
 import sys
 import warnings
+from pathlib import Path
 
 from ..cli_base import add_progress_argument, number
 from .series_args import add_series_arguments, open_series
@@ -162,6 +163,8 @@ def main(args):
     from ..region import CenterOffsetWarning
 
     center = parse_center(args.center)
+    if Path(args.output).exists() and not Path(args.output).is_dir():
+        raise ValueError(f"-o {args.output}: is a file; give the directory to write the tables in")
     options = ExtractOptions(
         n_shells=args.n_shells,
         fractions=tuple(args.fractions),

@@ -17,6 +17,8 @@ from its last checkpoint; a complete one is left alone. The config keys are
 documented in :mod:`dcaf_sim.config` and docs/config.md.
 """
 
+from pathlib import Path
+
 from dcaf_extract.cli_base import add_progress_argument, refuse
 
 from ..gas.registry import laws_from_extraction
@@ -113,6 +115,8 @@ def main(args):
 
     if (args.config is None) == (args.from_extract is None):
         raise ValueError("give either CONFIG.toml or --from-extract OUTDIR (exactly one)")
+    if Path(args.output).is_dir():
+        raise ValueError(f"-o {args.output}: is a directory; give the run file (RUN.h5)")
     overrides = run_overrides(args)
     if args.config is not None:
         refuse(args, ["gas"], "applies to --from-extract only (a CONFIG.toml says [gas] law)")

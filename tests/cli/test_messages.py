@@ -84,3 +84,17 @@ def test_a_warning_for_every_snapshot_is_one_line_and_a_count(tmp_path):
         f"dcaf-extract info: warning: the same UnitsFallbackWarning for {len(names) - 1} more "
         "files",
     ]
+
+
+def test_an_output_of_the_wrong_kind_is_one_line(tmp_path, run_toml):
+    """Before: h5py's multi-line 'Is a directory' and '[Errno 17] File exists'."""
+    (tmp_path / "adir").mkdir()
+    (tmp_path / "afile").write_text("")
+    r = cli("dcaf-sim", "run", run_toml, "-o", "adir", cwd=tmp_path)
+    assert r.returncode == 1
+    assert r.stderr == "dcaf-sim run: error: -o adir: is a directory; give the run file (RUN.h5)\n"
+    r = cli("dcaf-extract", "run", "snaps", "-o", "afile", cwd=tmp_path)
+    assert r.returncode == 1
+    assert r.stderr == (
+        "dcaf-extract run: error: -o afile: is a file; give the directory to write the tables in\n"
+    )
