@@ -37,6 +37,7 @@ __all__ = [
     "PROGRESS_HELP",
     "RawDescriptionHelpFormatter",
     "WarningLines",
+    "one_line",
     "add_former_name",
     "add_progress_argument",
     "build_parser",
@@ -241,7 +242,7 @@ class WarningLines:
             self.texts[key].add(text)
             return
         self.texts[key] = {text}
-        print(f"{self.prefix}: warning: {text}", file=sys.stderr)
+        print(f"{self.prefix}: warning: {one_line(text)}", file=sys.stderr)
 
     def summary(self):
         """One line per warning given for more files than the one printed."""
@@ -293,8 +294,14 @@ def run_cli(parser, argv):
         print(f"{parser.prog}: interrupted; finished results are kept", file=sys.stderr)
         return 130
     except (ValueError, OSError) as exc:  # user-facing errors: one clear line
-        print(f"{parser.prog} {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{parser.prog} {args.command}: error: {one_line(exc)}", file=sys.stderr)
         return 1
+
+
+def one_line(message):
+    """``message`` on one line: the line breaks of a library's message (yt's "Did you
+    mean:" lists, HDF5's error stacks) become spaces."""
+    return re.sub(r"\s*\n\s*", " ", str(message)).strip()
 
 
 def _subparsers(parser):

@@ -50,27 +50,36 @@ def load_field_map(path):
     return FieldMap.from_dict(d, source=f"field map {path}")
 
 
-def _field(value):
+def _field(value, name="field"):
     if value is None:
         return None
     if isinstance(value, str):
         return ("gas", value)
+    if not isinstance(value, (list, tuple)):
+        raise ValueError(f"{name}: a yt field is (field_type, field_name), got {value!r}")
     value = tuple(value)
     if len(value) != 2 or not all(isinstance(v, str) for v in value):
-        raise ValueError(f"a yt field is (field_type, field_name), got {value!r}")
+        raise ValueError(f"{name}: a yt field is (field_type, field_name), got {value!r}")
     return value
 
 
-def _vector(value):
+def _vector(value, name="field"):
     """A vector field: one (type, name) field of shape (n, 3), or three scalar fields."""
     if value is None:
         return None
+    if not isinstance(value, (list, tuple)):
+        raise ValueError(f"{name}: a vector field is (type, name) or three of them, got {value!r}")
     value = tuple(value)
     if len(value) == 2 and all(isinstance(v, str) for v in value):
         return value
     if len(value) == 3:
-        return tuple(_field(v) for v in value)
-    raise ValueError(f"a vector field is (type, name) or three of them, got {value!r}")
+        return tuple(_field(v, name) for v in value)
+    raise ValueError(f"{name}: a vector field is (type, name) or three of them, got {value!r}")
+
+
+#: FieldMap keys whose value is one name (or None)
+_TEXT_KEYS = ("star_type", "star_id", "star_mass", "star_formation_time", "potential_unit",
+              "formation_time_unit")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -131,12 +140,16 @@ class FieldMap:
 
     def __post_init__(self):
         set_ = object.__setattr__
-        set_(self, "gas_mass", _field(self.gas_mass))
-        set_(self, "gas_density", _field(self.gas_density))
-        set_(self, "gas_potential", _field(self.gas_potential))
-        set_(self, "gas_smoothing_length", _field(self.gas_smoothing_length))
-        set_(self, "gas_position", _vector(self.gas_position))
-        set_(self, "gas_velocity", _vector(self.gas_velocity))
+        for name in ("gas_mass", "gas_density", "gas_potential", "gas_smoothing_length"):
+            set_(self, name, _field(getattr(self, name), name))
+        for name in ("gas_position", "gas_velocity"):
+            set_(self, name, _vector(getattr(self, name), name))
+        for name in _TEXT_KEYS:
+            v = getattr(self, name)
+            if v is not None and not isinstance(v, str):
+                raise ValueError(f"{name} must be a name (a string), got {v!r}")
+        if not isinstance(self.load_kwargs, dict):
+            raise ValueError(f"load_kwargs must be a table, got {self.load_kwargs!r}")
         if self.star_where is not None:
             where = tuple(self.star_where)
             if len(where) != 3 or not isinstance(where[0], str) or where[1] not in OPERATORS:
@@ -148,9 +161,12 @@ class FieldMap:
         for name in ("star_position", "star_velocity"):
             v = getattr(self, name)
             if not isinstance(v, str):
-                v = tuple(v)
-                if len(v) != 3:
-                    raise ValueError(f"{name} must be a field name or three field names")
+                v = tuple(v) if isinstance(v, (list, tuple)) else ()
+                if len(v) != 3 or not all(isinstance(x, str) for x in v):
+                    raise ValueError(
+                        f"{name} must be a field name or three field names, "
+                        f"got {getattr(self, name)!r}"
+                    )
             set_(self, name, v)
 
     @classmethod
@@ -163,7 +179,10 @@ class FieldMap:
         unknown = sorted(set(d) - known)
         if unknown:
             raise ValueError(f"{source}: unknown key(s) {unknown}; known: {sorted(known)}")
-        return cls(**d)
+        try:
+            return cls(**d)
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from None
 
     def to_dict(self):
         """Plain dict (for provenance)."""

@@ -98,3 +98,23 @@ def test_an_output_of_the_wrong_kind_is_one_line(tmp_path, run_toml):
     assert r.stderr == (
         "dcaf-extract run: error: -o afile: is a file; give the directory to write the tables in\n"
     )
+
+
+def test_an_error_of_several_lines_is_printed_as_one(capsys):
+    """A library's message with line breaks (yt's 'Did you mean:' list) stays one line."""
+    import argparse
+
+    from dcaf_extract import cli_base
+
+    def fail(_args):
+        raise ValueError("snap_000: field ('gas', 'Densty') cannot be read (Did you mean:\n"
+                         "\t('gas', 'Density')\n\t('gas', 'density'))")  # fmt: skip
+
+    parser = argparse.ArgumentParser(prog="dcaf-extract")
+    sub = parser.add_subparsers(dest="command")
+    sub.add_parser("info").set_defaults(handler=fail)
+    assert cli_base.run_cli(parser, ["info"]) == 1
+    assert capsys.readouterr().err == (
+        "dcaf-extract info: error: snap_000: field ('gas', 'Densty') cannot be read (Did you "
+        "mean: ('gas', 'Density') ('gas', 'density'))\n"
+    )

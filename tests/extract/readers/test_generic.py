@@ -109,6 +109,29 @@ def test_field_map_validation():
     assert FieldMap.from_dict(fm.to_dict()) == fm
 
 
+@pytest.mark.parametrize(
+    ("key", "value", "problem"),
+    [
+        ("gas_mass", 3, r"gas_mass: a yt field is \(field_type, field_name\), got 3"),
+        ("gas_position", 1.5, r"gas_position: a vector field is .* got 1\.5"),
+        ("star_position", ["x", 2, "z"], r"star_position must be a field name or three"),
+        ("star_mass", ["io", "mass"], r"star_mass must be a name \(a string\)"),
+        ("load_kwargs", 3, r"load_kwargs must be a table, got 3"),
+    ],
+)
+def test_a_field_map_value_of_the_wrong_type_names_the_map_and_key(tmp_path, key, value, problem):
+    """Before: TypeError tracebacks ('int' object is not iterable) without the file or key."""
+    import tomllib
+
+    from dcaf_extract.formats.field_map import load_field_map
+
+    path = tmp_path / "fields.toml"
+    path.write_text(f"{key} = {value!r}\n".replace("'", '"'))
+    assert tomllib.loads(path.read_text())[key] == value
+    with pytest.raises(ValueError, match=rf"^field map {path}: {problem}"):
+        load_field_map(path)
+
+
 def test_info_reads_a_field_map_file(tmp_path, single, capsys):
     """`dcaf-extract info --code yt --field-map FIELDS.toml` matches the STARFORGE reader."""
     import json
