@@ -128,7 +128,12 @@ class SnapshotSeries:
         if star_source not in STAR_SOURCES:
             raise ValueError(f"star_source must be one of {STAR_SOURCES}, got {star_source!r}")
         if not directory.is_dir():
-            raise SnapshotError(f"{directory}: not a directory")
+            if directory.exists():
+                raise SnapshotError(
+                    f"{directory}: not a directory; give the directory of the series (a "
+                    f"snapshot alone is not a series): {directory.parent}"
+                )
+            raise SnapshotError(f"{directory}: not a directory (it does not exist)")
         check_engine(engine)
         options = {"index_dir": index_dir, "star_source": star_source, "engine": engine}
         if gas_fields is not None:

@@ -192,3 +192,13 @@ def test_the_wrong_code_says_which_code_the_directory_holds(snapdirs, capsys):
         "snapshots (snapdir_000, ...): give --code starforge or leave --code out (code=None "
         "in Python) to detect the format"
     )
+
+
+def test_a_snapshot_file_given_for_the_directory(tmp_path, capsys):
+    path = tmp_path / "snapshot_000.hdf5"
+    write_single(path, 0.001, 3)
+    assert cli_main(["info", str(path)]) == 1
+    assert capsys.readouterr().err == (
+        f"dcaf-extract info: error: {path}: not a directory; give the directory of the series "
+        f"(a snapshot alone is not a series): {tmp_path}\n"
+    )
