@@ -71,6 +71,7 @@ from .grid_models import (
     SEED_PARAMETERS,
     Model,
     benchmark_model,
+    check_count,
     cloud_radius,
     measurement_times,
     realization_seed,
@@ -274,9 +275,7 @@ def grid_from_dict(d, *, source="", base_dir=None):
             f"grid {source or '<dict>'}: unknown key(s) {sorted(unknown)}; known: {sorted(known)}"
         )
     where = f"grid {source or '<dict>'}"
-    n_real = int(d.get("realizations", 1))
-    if n_real < 1:
-        raise ValueError(f"{where}: realizations must be >= 1, got {n_real}")
+    n_real = check_count(d.get("realizations", 1), "realizations", where)
     defaults = dict(d.get("defaults", {}))
     dt_output = float(d.get("config", {}).get("run", {}).get("dt_output", DEFAULT_DT_OUTPUT))
     models = []
@@ -298,11 +297,14 @@ def grid_from_dict(d, *, source="", base_dir=None):
         unknown = set(b) - {"path", "name", "realizations", "t_end", "parameters", "draws"}
         if unknown:
             raise ValueError(f"{where} benchmarks[{i}]: unknown key(s) {sorted(unknown)}")
+        n_b = check_count(
+            b.get("realizations", n_real), "realizations", f"{where} benchmarks[{i}]"
+        )
         try:
             model = benchmark_model(
                 b["path"],
                 name=b.get("name"),
-                realizations=int(b.get("realizations", n_real)),
+                realizations=n_b,
                 t_end=b.get("t_end", defaults.get("t_end", PAPER_T_END_MYR)),
                 base_dir=base_dir,
                 dt_output=dt_output,
@@ -325,7 +327,7 @@ def grid_from_dict(d, *, source="", base_dir=None):
     return Grid(
         name=str(d.get("name", "grid")),
         models=tuple(models),
-        seed=int(d.get("seed", 0)),
+        seed=check_count(d.get("seed", 0), "seed", where, minimum=0),
         config=config,
         source=source,
     )

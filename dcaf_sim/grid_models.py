@@ -25,6 +25,7 @@ of models or on what else is in the grid.
 import hashlib
 import json
 import math
+import numbers
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,6 +45,7 @@ __all__ = [
     "realization_seed",
     "table2_model",
     "benchmark_model",
+    "check_count",
 ]
 
 #: Physical parameters that define a model (and its seeds).
@@ -130,13 +132,24 @@ def cloud_radius(cloud_mass, t_ff, *, G=G_PC_KMS2_PER_MSUN):
     return float((8.0 * G * cloud_mass * t**2 / np.pi**2) ** (1.0 / 3.0))
 
 
+def check_count(value, key, where, *, minimum=1):
+    """An integer option of a grid file (``realizations``, ``seed``): an int, >= minimum.
+
+    A string ("2"), a bool or a fraction (2.5) is refused rather than converted.
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{where}: {key} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{where}: {key} must be >= {minimum}, got {value}")
+    return int(value)
+
+
 def _positive(d, key, where):
     if key not in d:
         raise ValueError(f"{where}: missing parameter {key!r}")
-    try:
-        v = float(d[key])
-    except (TypeError, ValueError):
-        raise ValueError(f"{where}: parameter {key!r} must be a number, got {d[key]!r}") from None
+    if isinstance(d[key], bool) or not isinstance(d[key], numbers.Real):
+        raise ValueError(f"{where}: parameter {key!r} must be a number, got {d[key]!r}")
+    v = float(d[key])
     if not (v > 0 and math.isfinite(v)):
         raise ValueError(f"{where}: parameter {key!r} must be positive and finite, got {v}")
     return v
@@ -214,7 +227,9 @@ def table2_model(spec, *, where="model", dt_output=DEFAULT_DT_OUTPUT):
     p["source"] = "table2"
     name = str(spec.get("name") or _name(p))
     return Model(
-        name=_check_name(name, where), params=p, realizations=int(spec.get("realizations", 1))
+        name=_check_name(name, where),
+        params=p,
+        realizations=check_count(spec.get("realizations", 1), "realizations", where),
     )
 
 

@@ -172,6 +172,28 @@ def test_grid_file_errors_name_the_problem(tmp_path):
         grid.load_grid(bad)
 
 
+MODEL = {"M_star": 100.0, "SFE": 0.1, "F_ret_max": 2.0, "t_ff": 1.0, "t_ge": 1.0,
+         "t_exp": 1.0, "eta_sigma": 0.3, "eta_r": 0.5, "kappa_sigma": 1.8}  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("grid_keys", "model_keys", "problem"),
+    [
+        ({}, {"M_star": "100"}, r"models\[0\]: parameter 'M_star' must be a number, got '100'"),
+        ({}, {"SFE": True}, r"models\[0\]: parameter 'SFE' must be a number, got True"),
+        ({"realizations": "2"}, {}, r"grid <dict>: realizations must be an integer, got '2'"),
+        ({"realizations": 2.5}, {}, r"grid <dict>: realizations must be an integer, got 2\.5"),
+        ({}, {"realizations": 1.5}, r"models\[0\]: realizations must be an integer, got 1\.5"),
+        ({"seed": "7"}, {}, r"grid <dict>: seed must be an integer, got '7'"),
+    ],
+)
+def test_grid_values_of_the_wrong_type_are_refused(grid_keys, model_keys, problem):
+    """Before: "100" and "2" were converted, 2.5 realizations silently became 2."""
+    with pytest.raises(ValueError, match=problem):
+        grid.grid_from_dict({**grid_keys, "models": [{**MODEL, **model_keys}]})
+    assert grid.grid_from_dict({"models": [MODEL]}).n_realizations == 1
+
+
 def test_benchmark_model_from_extraction_outdir(tmp_path):
     from astropy.table import Table
 
