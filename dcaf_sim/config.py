@@ -88,6 +88,10 @@ from .parameters import check_values
 
 log = logging.getLogger(__name__)
 
+#: The most outputs a run may have (t_end / dt_output): a run file holds a snapshot of
+#: every star at each (the paper's 25 Myr at dt_output = 0.25 Myr are 100)
+MAX_OUTPUTS = 1_000_000
+
 __all__ = [
     "GasConfig",
     "StarsConfig",
@@ -492,6 +496,12 @@ def _parse_run(t):
     t_end = t.number("t_end", unit="Myr", minimum=0, strict=True)
     dt_output = t.power_of_two("dt_output", default=0.25)
     ratio = t_end / dt_output
+    if ratio > MAX_OUTPUTS:
+        raise t.err(
+            "t_end",
+            f"({t_end:g} Myr) is {ratio:.3g} outputs of dt_output = {dt_output:g} Myr; at most "
+            f"{MAX_OUTPUTS:,} (a longer dt_output, or a shorter run)",
+        )
     if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
         raise t.err("t_end", f"({t_end} Myr) must be a multiple of dt_output ({dt_output} Myr)")
     dt_bridge = t.power_of_two("dt_bridge", default="auto", allow_auto=True)

@@ -62,6 +62,7 @@ def test_load_toml_resolves_paths(tmp_path):
         ("run", "dt_bridge", 0.01, r"\[run\] dt_bridge must be a power of two"),
         ("run", "dt_bridge", 0.5, r"\[run\] dt_bridge .* must not exceed dt_output"),
         ("run", "t_end", 25.1, r"\[run\] t_end .* must be a multiple of dt_output"),
+        ("run", "t_end", 1e300, r"\[run\] t_end \(1e\+300 Myr\) is 4e\+300 outputs of dt_output"),
         ("run", "integrator", "hermite", r"\[run\] integrator must be one of"),
         ("run", "softening", -0.1, r"\[run\] softening must be >= 0 \(pc\)"),
         ("run", "checkpoint_every", 0, r"\[run\] checkpoint_every must be >= 1"),
