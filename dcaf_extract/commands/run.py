@@ -179,6 +179,8 @@ def main(args):
         gas_resampling=args.gas_resampling,
     )
     series = open_series(args, center=options.center if isinstance(center, tuple) else None)
+    for note in series.notes:  # what info says about the series, once, on stderr
+        print(f"dcaf-extract run: note: {note}", file=sys.stderr)
     progress = not args.no_progress
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", CenterOffsetWarning)

@@ -37,7 +37,14 @@ import numpy as np
 
 from ..constants import G_PC_KMS2_PER_MSUN
 from ..snapshot import SnapshotError, SnapshotValueError
-from .membership import Ignored, dangling_link, group_by_pattern, name_pattern, problem_of
+from .membership import (
+    Ignored,
+    dangling_link,
+    group_by_pattern,
+    name_pattern,
+    problem_of,
+    several_runs_note,
+)
 
 __all__ = [
     "UNIT_ALIASES",
@@ -475,6 +482,13 @@ def scan(directory, dialect):
         candidates.append((entry, name_pattern(entry.name), problem, foreign))
     result = group_by_pattern(candidates, dialect.code)
     result.ignored[:0] = ignored
+    singles = {}  # the single-file snapshots by naming pattern (snapdirs may be beside them)
+    for m in result.members:
+        if not m.path.is_dir() and not _MULTI_RE.match(m.path.name):
+            singles.setdefault(name_pattern(m.path.name), []).append(m.path)
+    note = several_runs_note(singles, f"{dialect.name} snapshot files")
+    if note:
+        result.notes.append(note)
     return result
 
 

@@ -28,6 +28,7 @@ __all__ = [
     "name_pattern",
     "problem_of",
     "raise_broken",
+    "several_runs_note",
     "summarise_ignored",
 ]
 
@@ -140,6 +141,25 @@ def group_by_pattern(candidates, code):
         else:
             scan.ignored.append(Ignored(path, problem or "not a snapshot", foreign))
     return scan
+
+
+def several_runs_note(runs, what):
+    """The note (or None) for snapshots named after more than one run: ``runs`` maps a
+    naming pattern (or FLASH base name) to its paths.
+
+    Names do not decide the series (times do), so such a directory is read as one run;
+    the note says so, since two runs copied into one directory would be interleaved.
+    """
+    if len(runs) <= 1:
+        return None
+    parts = "; ".join(
+        f"{len(paths)} like {sorted(paths)[0].name}"
+        for _, paths in sorted(runs.items(), key=lambda kv: -len(kv[1]))
+    )
+    return (
+        f"{what} named in {len(runs)} ways ({parts}) are read as one run, in time order; "
+        "if they are two runs, give each a directory of its own"
+    )
 
 
 def raise_broken(scan, directory):

@@ -50,7 +50,7 @@ from .flash import (
     particle_file_for,
     read_time_myr,
 )
-from .membership import Ignored, Member, Scan
+from .membership import Ignored, Member, Scan, several_runs_note
 
 __all__ = [
     "AUTO",
@@ -157,6 +157,12 @@ def scan(directory, *, star_source="particles"):
             ignored.append(Ignored(entry, "hidden" if entry.name.startswith(".") else _NOT_FLASH))
     result = Scan(CODE, ignored=ignored)
     grid = plots or checks
+    runs = {}
+    for path in grid:
+        runs.setdefault(GRID_RE.match(path.name)["base"], []).append(path)
+    note = several_runs_note(runs, "plot files" if plots else "checkpoints")
+    if note:
+        result.notes.append(note)
     if plots and checks:
         result.ignored.extend(
             Ignored(p, "checkpoint (the plot files are the series)") for p in checks

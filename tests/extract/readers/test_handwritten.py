@@ -202,3 +202,20 @@ def test_a_snapshot_file_given_for_the_directory(tmp_path, capsys):
         f"dcaf-extract info: error: {path}: not a directory; give the directory of the series "
         f"(a snapshot alone is not a series): {tmp_path}\n"
     )
+
+
+def test_snapshots_named_two_ways_are_read_as_one_run_and_info_says_so(snapdirs, capsys):
+    """Names do not decide the series, but two runs copied into one directory would be
+    interleaved by time in silence: info and run say how the files are named."""
+    write_single(snapdirs / "snap_010.hdf5", 0.01, 8)
+    write_single(snapdirs / "snapshot_011.hdf5", 0.011, 8)
+    write_single(snapdirs / "snapshot_012.hdf5", 0.012, 8)
+    s = SnapshotSeries.open(snapdirs)
+    assert len(s) == 6
+    (note,) = s.notes
+    assert note.startswith(
+        "GIZMO snapshot files named in 2 ways (2 like snapshot_011.hdf5; 1 like "
+        "snap_010.hdf5) are read as one run, in time order"
+    )
+    assert cli_main(["info", str(snapdirs)]) == 0
+    assert capsys.readouterr().out.count(f"note: {note}") == 1

@@ -53,8 +53,10 @@ def write_particles(path, t_myr, n, *, names=PARTICLE_NAMES):
         f["particle names"] = np.array([[x.ljust(24).encode()] for x in names], dtype="S24")
         table = np.zeros((n, len(names)))
         col = {x: i for i, x in enumerate(names)}
-        for k, a in enumerate("xyz"):
-            table[:, col[f"pos{a}"]] = L / 2 + 0.1 * PC_CM * (k + 1) * np.arange(n)
+        rng = np.random.default_rng(n)
+        for a in "xyz":
+            table[:, col[f"pos{a}"]] = L / 2 + rng.normal(0, 0.2 * PC_CM, n)
+            table[:, col[f"vel{a}"]] = rng.normal(0, 1e5, n)
         table[:, col["mass"]] = MSUN_G
         table[:, col["tag"]] = np.arange(1, n + 1)
         f["tracer particles"] = table
@@ -145,3 +147,17 @@ def test_dangling_link_and_a_scalars_table_of_another_shape_are_named(run_dir):
         f["real scalars"] = np.array([1.0, 2.0])
     with pytest.raises(SnapshotError, match=r"plt_cnt_0001: real scalars: float64 of shape"):
         torch.read_time_myr(plot)
+
+
+def test_plot_files_of_two_base_names_are_noted(run_dir, tmp_path, capsys):
+    write_plot(run_dir / "other_hdf5_plt_cnt_0000", 5.0)
+    write_particles(run_dir / "other_hdf5_part_0000", 5.0, 2)
+    s = SnapshotSeries.open(run_dir)
+    assert len(s) == 4 and s.paths[-1].name == "other_hdf5_plt_cnt_0000"
+    assert s.notes == [
+        "plot files named in 2 ways (3 like torch_hdf5_plt_cnt_0000; 1 like "
+        "other_hdf5_plt_cnt_0000) are read as one run, in time order; if they are two "
+        "runs, give each a directory of its own"
+    ]
+    cli_main(["run", str(run_dir), "-o", str(tmp_path / "out"), "-q", "--bootstrap", "0"])
+    assert f"dcaf-extract run: note: {s.notes[0]}" in capsys.readouterr().err
