@@ -147,6 +147,22 @@ def _open_group(path, f, group):
     return g
 
 
+def _same_star_field(path, group, what, field, first_field, star_files):
+    """The stars of every file have their ``what`` in the same field (else the read would
+    take rows of one field from some files and of none from others)."""
+
+    def described(name):
+        if name == "MassTable":
+            return "Header MassTable"
+        return f"{group}/{name}" if name else "in no field"
+
+    if field != first_field:
+        raise SnapshotError(
+            f"{path}: the stars' {what} is {described(field)} here, {described(first_field)} "
+            f"in {Path(star_files[0]).name} of the same snapshot: the files disagree"
+        )
+
+
 def _check_no_rows(path, f, group, ptype):
     """A type the Header counts 0 of holds no rows (else its particles would be dropped)."""
     if group not in f or not isinstance(f[group], h5py.Group):
@@ -224,6 +240,7 @@ def validate_layout(files, dialect):
     star_table = []  # MassTable[star_type] of the files whose stars have no mass block
     k_star = dialect.star_type
     counts_this = []  # NumPart_ThisFile of every file
+    star_files = []  # the files holding stars
     first_header = None
     for path in files:
         with open_file(path) as f:
@@ -269,6 +286,12 @@ def validate_layout(files, dialect):
                     fields, mass, m, t_field = _star_fields(path, f, g, dialect)
                     if m is not None:
                         star_table.append(m)
+                    if star_files:  # the same fields as the first file with stars
+                        _same_star_field(path, group, "mass", mass, star_mass_field, star_files)
+                        _same_star_field(
+                            path, group, "formation time", t_field, star_time_field, star_files
+                        )
+                    star_files.append(path)
                     star_mass_field = star_mass_field or mass
                     star_time_field = star_time_field or t_field
                 for name in fields:

@@ -219,3 +219,19 @@ def test_snapshots_named_two_ways_are_read_as_one_run_and_info_says_so(snapdirs,
     )
     assert cli_main(["info", str(snapdirs)]) == 0
     assert capsys.readouterr().out.count(f"note: {note}") == 1
+
+
+@pytest.mark.parametrize(
+    ("field", "problem"),
+    [
+        ("BH_Mass", r"the stars' mass is PartType5/Masses here, PartType5/BH_Mass in "),
+        ("ProtoStellarAge", r"the stars' formation time is in no field here, PartType5/Proto"),
+    ],
+)
+def test_the_files_of_a_snapshot_disagree_on_the_star_fields(snapdirs, field, problem):
+    """Before: a misleading 'snapshot_002.0.hdf5: PartType5/BH_Mass: shape (4,), expected
+    (8,)' from run, and info summed the masses of two fields."""
+    with h5py.File(snapdirs / "snapdir_002" / "snapshot_002.1.hdf5", "r+") as f:
+        del f["PartType5"][field]
+    with pytest.raises(SnapshotError, match=rf"snapshot_002\.1\.hdf5: {problem}"):
+        starforge.read_summary(snapdirs / "snapdir_002")
