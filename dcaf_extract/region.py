@@ -26,6 +26,7 @@ __all__ = [
     "center_offset",
     "center_offset_text",
     "check_center",
+    "gas_half_mass_radius",
     "shrinking_sphere_center",
     "stellar_mass_radius",
     "region_radius",
@@ -226,8 +227,7 @@ def center_offset(snapshot, **shrink):
     """
     gas_c = analysis_center(snapshot, "auto", **shrink)
     dom = np.asarray(snapshot.center, dtype=float)
-    r = radii_about(snapshot.gas.position, gas_c)
-    half = float(lagrangian_radii(r, np.asarray(snapshot.gas.mass, dtype=float), [0.5])[0])
+    half = gas_half_mass_radius(snapshot.gas.position, snapshot.gas.mass, gas_c)
     offset = float(np.linalg.norm(gas_c - dom))
     r_pl = half / plummer.HALF_MASS_OVER_SCALE
     return {
@@ -239,6 +239,12 @@ def center_offset(snapshot, **shrink):
         "offset_over_R_pl": offset / r_pl,
         "warn": bool(offset > OFFSET_WARNING_FRACTION * r_pl),
     }
+
+
+def gas_half_mass_radius(position, mass, center):
+    """Radius (pc) about ``center`` (3,) pc holding half the gas mass."""
+    r = radii_about(position, center)
+    return float(lagrangian_radii(r, np.asarray(mass, dtype=float), [0.5])[0])
 
 
 def stellar_mass_radius(position, mass, center, *, fraction=DEFAULT_REGION_FRACTION):

@@ -43,11 +43,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import plummer
 from .bootstrap_resampling import REGION_CURVE_FACTORS
 from .region import (
     OFFSET_WARNING_FRACTION,
     CenterOffsetWarning,
     analysis_center,
+    gas_half_mass_radius,
     region_radius,
 )
 from .shells import equal_volume_edges
@@ -281,34 +283,42 @@ def _center_check(series, i0, cache_dir, options, used, r_pl0):
     """The gas centre at t0 against the centre used there; warn when they are far apart.
 
     With ``center="auto"`` they are the same; otherwise the t0 snapshot's gas is read
-    (once: the result is cached) for its shrinking-sphere centre. Returns a provenance
-    record (pc) and the number of reads.
+    (once: the result is cached) for its shrinking-sphere centre and, as the scale of
+    the warning, the Plummer radius of its half-mass radius about that centre (R_pl0
+    fitted about a wrong centre grows with the error, and a centre far outside the
+    cloud would never look far). Returns a provenance record (pc) and the number of
+    reads.
     """
     used = np.asarray(used, dtype=float)
     nread = 0
+    scale = r_pl0
     if options.center == "auto":
         gas_c = used
     else:
         ctx = {"shrink": options.center_shrink, "stop": options.center_stop_fraction}
-        key = snapshot_key(series, i0, "gascenter", ctx)
+        key = snapshot_key(series, i0, "gascenter2", ctx)
         cached = load_result(cache_dir, key)
         if cached is None:
             reader = getattr(series, "read", None)
             snap = reader(i0, gas_fields=()) if reader is not None else series[i0]
             nread = 1
             rule = dataclasses.replace(options, center="auto").center_rule()
-            cached = {"gas_center": rule(snap)}
+            c = rule(snap)
+            half = gas_half_mass_radius(snap.gas.position, snap.gas.mass, c)
+            cached = {"gas_center": c, "R_pl_estimate": half / plummer.HALF_MASS_OVER_SCALE}
             del snap
             save_result(cache_dir, key, cached)
         gas_c = np.asarray(cached["gas_center"], dtype=float)
+        scale = float(cached["R_pl_estimate"])
     offset = float(np.linalg.norm(used - gas_c))
-    if offset > OFFSET_WARNING_FRACTION * r_pl0:
+    if offset > OFFSET_WARNING_FRACTION * scale:
         where = ", ".join(f"{x:.4g}" for x in used)
         gas = ", ".join(f"{x:.4g}" for x in gas_c)
         warnings.warn(
             CenterOffsetWarning(
                 f"{series.paths[i0]}: the analysis centre ({where} pc, center="
-                f"{options.center!r}) lies {offset:.3g} pc = {offset / r_pl0:.2g} R_pl0 from "
+                f"{options.center!r}) lies {offset:.3g} pc = {offset / scale:.2g} R_pl0 (R_pl0 ~ "
+                f"{scale:.3g} pc from the gas half-mass radius about its own centre) from "
                 f"the centre of the gas at t0 ({gas} pc, shrinking sphere): the profiles, "
                 "retention and birth radii are measured about the wrong point; use --center "
                 "auto (the default: the centre found in every snapshot) or give the cloud's "
@@ -321,7 +331,7 @@ def _center_check(series, i0, cache_dir, options, used, r_pl0):
         "center_t0_pc": used.tolist(),
         "gas_center_t0_pc": gas_c.tolist(),
         "offset_t0_pc": offset,
-        "offset_t0_over_R_pl0": offset / r_pl0,
+        "offset_t0_over_R_pl0": offset / scale,
     }, nread
 
 

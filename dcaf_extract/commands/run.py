@@ -182,7 +182,9 @@ def main(args):
     for note in series.notes:  # what info says about the series, once, on stderr
         print(f"dcaf-extract run: note: {note}", file=sys.stderr)
     progress = not args.no_progress
-    with warnings.catch_warnings(record=True) as caught:
+    # every centre warning (not once per place in the code), each printed as it is given
+    # by the CLI's one-line warnings, so that it also precedes an error it explains
+    with warnings.catch_warnings():
         warnings.simplefilter("always", CenterOffsetWarning)
         result = run_extraction(
             series,
@@ -196,11 +198,6 @@ def main(args):
                 "star_source": args.star_source,
             },
         )
-    for w in caught:  # the centre warning as one line; any other as Python shows it
-        if issubclass(w.category, CenterOffsetWarning):
-            print(f"dcaf-extract run: warning: {w.message}", file=sys.stderr)
-        else:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     b = result.benchmark
     print(summary_line(len(series), series.code, b))
     line = _interval_line(b)

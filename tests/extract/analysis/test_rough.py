@@ -186,10 +186,15 @@ def test_domain_centre_warns_and_fails(rough):
     series, auto, domain, caught = rough
     warned = [w for w in caught if issubclass(w.category, CenterOffsetWarning)]
     assert len(warned) == 1
-    assert "R_pl0 from the centre of the gas at t0" in str(warned[0].message)
-    assert "--center auto" in str(warned[0].message)
+    text = str(warned[0].message)
+    assert "R_pl0 (R_pl0 ~" in text and "from the centre of the gas at t0" in text
+    assert "--center auto" in text
     info = tables.read_provenance(domain.files["benchmark"])["center"]
     assert info["offset_t0_pc"] == pytest.approx(1.5 * GAS.R_pl0, rel=0.05)
+    # in units of the gas's own size about its centre, not of R_pl0 fitted about the
+    # domain centre (which the offset inflates)
+    assert 1.0 < info["offset_t0_over_R_pl0"] < 2.5
+    assert domain.benchmark["R_pl0"] > 1.3 * GAS.R_pl0
     clean = series.planted["noiseless"]
     # the domain centre gets the gas wrong (the failure the auto centre removes)
     assert abs(domain.benchmark["F_ret_max"] / clean["F_ret_max"] - 1) > 0.3
