@@ -270,6 +270,14 @@ def run_extraction(
                 pool.shutdown()
 
 
+def _series_name(series):
+    """The series' directory (or its first file's) for an error about the whole series."""
+    directory = getattr(series, "directory", None)
+    if directory is None:
+        directory = Path(series.paths[0]).parent
+    return str(directory)
+
+
 def _run_extraction(series, outdir, *, options, progress, extra_meta, spill_limit, pool):
     """:func:`run_extraction` with its worker pool (None for a serial run).
 
@@ -291,7 +299,10 @@ def _run_extraction(series, outdir, *, options, progress, extra_meta, spill_limi
         spill_limit=spill_limit,
         while_gas_pass=preload_writers,
     )
-    fit = fit_series(passes, options)
+    try:
+        fit = fit_series(passes, options)
+    except ValueError as err:  # a fit of the whole series: name the series
+        raise ValueError(f"{_series_name(series)}: the series fit failed: {err}") from None
     files = write_tables(outdir, series, options, passes, fit, extra_meta=extra_meta)
     drop_spills(cache_dir, passes.spill_keys)
 

@@ -140,3 +140,5 @@ def test_a_centre_far_outside_the_cloud_warns_before_the_error_it_causes(tmp_pat
     scale = float(text.split("(R_pl0 ~ ")[1].split(" pc")[0])
     assert 1.0 < scale < 20.0
     assert not any(p.suffix == ".ecsv" for p in out.glob("*"))  # no tables left behind
+    # a fit of the whole series names the series
+    assert lines[-1].startswith(f"dcaf-extract run: error: {fixtures}: the series fit failed: ")
