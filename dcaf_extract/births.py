@@ -207,9 +207,17 @@ def fit_dispersion_profile(
     n = len(r)
     if n < 3:
         raise ValueError(f"a dispersion-profile fit needs at least 3 stars, got {n}")
+    if method not in ("likelihood", "binned"):
+        raise ValueError(f"method must be 'likelihood' or 'binned', got {method!r}")
     if subtract_mean:
         v = v - v.mean(axis=0)
     v2 = np.einsum("ij,ij->i", v, v)
+    if not np.any(v2 > 0):
+        about = " about their mean" if subtract_mean else ""
+        raise ValueError(
+            f"a dispersion-profile fit needs a velocity dispersion: all {n} stars have "
+            f"zero velocity{about} (check the stars' velocity dataset)"
+        )
     lx = np.log(r / scale_radius)
     if method == "likelihood":
 
@@ -224,20 +232,19 @@ def fit_dispersion_profile(
         )
         p = float(res.x)
         return float(np.sqrt(s2_of(p))), _exponent_to_kappa(p)
-    if method == "binned":
-        if stars_per_bin < 3 or n < 2 * stars_per_bin:
-            raise ValueError(
-                f"binned dispersion fit needs at least 2 bins of stars_per_bin={stars_per_bin} "
-                f"stars (have {n} stars)"
-            )
-        order = np.argsort(r)
-        nb = n // stars_per_bin
-        bins = np.array_split(order, nb)
-        lr = np.array([np.median(lx[b]) for b in bins])
-        ls = np.array([0.5 * np.log(np.mean(v2[b]) / 3.0) for b in bins])
-        p, ls0 = np.polyfit(lr, ls, 1)
-        return float(np.exp(ls0)), _exponent_to_kappa(float(p))
-    raise ValueError(f"method must be 'likelihood' or 'binned', got {method!r}")
+    # binned
+    if stars_per_bin < 3 or n < 2 * stars_per_bin:
+        raise ValueError(
+            f"binned dispersion fit needs at least 2 bins of stars_per_bin={stars_per_bin} "
+            f"stars (have {n} stars)"
+        )
+    order = np.argsort(r)
+    nb = n // stars_per_bin
+    bins = np.array_split(order, nb)
+    lr = np.array([np.median(lx[b]) for b in bins])
+    ls = np.array([0.5 * np.log(np.mean(v2[b]) / 3.0) for b in bins])
+    p, ls0 = np.polyfit(lr, ls, 1)
+    return float(np.exp(ls0)), _exponent_to_kappa(float(p))
 
 
 def free_fall_time(r_pl0, m0, *, r_pl0_over_r_cl=R_PL0_OVER_R_CL, G=G_PC_KMS2_PER_MSUN):

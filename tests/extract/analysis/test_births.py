@@ -85,3 +85,17 @@ def test_birth_parameters(rng):
     assert p["SFE"] == pytest.approx(np.sum(masses) / 5000.0, rel=1e-12)  # M_* / M0
     assert p["SFE_region"] == pytest.approx(np.sum(masses) / 4000.0, rel=1e-12)
     assert plummer.HALF_MASS_OVER_SCALE > 1  # sanity on the import used by t_ff
+
+
+def test_stars_without_a_dispersion_are_one_error_not_a_warning():
+    # all stars moving together (or a velocity dataset of zeros): no dispersion to fit;
+    # before, log(0) gave a bare RuntimeWarning and a meaningless sigma0 = 0
+    r = np.linspace(0.1, 3.0, 20)
+    v = np.tile([1.0, -2.0, 0.5], (20, 1))
+    for method in ("likelihood", "binned"):
+        with pytest.raises(ValueError, match="all 20 stars have zero velocity about their mean"):
+            fit_dispersion_profile(r, v, 1.0, method=method, stars_per_bin=5)
+    with pytest.raises(ValueError, match="all 20 stars have zero velocity \\(check"):
+        fit_dispersion_profile(r, 0 * v, 1.0, subtract_mean=False)
+    sigma0, _ = fit_dispersion_profile(r, v + np.eye(3)[np.arange(20) % 3], 1.0)
+    assert sigma0 > 0
