@@ -234,7 +234,7 @@ def validate_layout(files, dialect):
     """
     gas_counts, star_counts = [], []
     star_mass_field = star_time_field = None
-    has_potential = has_hsml = True
+    optional_in = {name: [] for name in OPTIONAL_GAS}  # (file, has it) per file with gas
     var_mass = []  # per file with gas: does it hold a gas Masses block?
     mass_table = []  # MassTable[0] of the files without one
     star_table = []  # MassTable[star_type] of the files whose stars have no mass block
@@ -280,8 +280,8 @@ def validate_layout(files, dialect):
                     var_mass.append(has_masses)
                     if m is not None:
                         mass_table.append(m)
-                    has_potential &= "Potential" in g
-                    has_hsml &= "SmoothingLength" in g
+                    for name in OPTIONAL_GAS:
+                        optional_in[name].append((path, name in g))
                 else:
                     fields, mass, m, t_field = _star_fields(path, f, g, dialect)
                     if m is not None:
@@ -306,6 +306,16 @@ def validate_layout(files, dialect):
             f"{files[0]}: some files of this snapshot have PartType{GAS_TYPE}/Masses and "
             "some do not"
         )
+    for name, seen in optional_in.items():  # all the gas's or none of it, never part
+        lacking = [path for path, has in seen if not has]
+        if lacking and len(lacking) < len(seen):
+            having = next(path for path, has in seen if has)
+            raise SnapshotError(
+                f"{lacking[0]}: PartType{GAS_TYPE}/{name} missing, but {having} of the same "
+                "snapshot has it: the files of one snapshot must hold the same gas fields"
+            )
+    has_potential = all(has for _, has in optional_in["Potential"])
+    has_hsml = all(has for _, has in optional_in["SmoothingLength"])
     if mass_table and max(mass_table) != min(mass_table):
         raise SnapshotError(f"{files[0]}: the files' Header MassTable[{GAS_TYPE}] differ")
     if star_table and (star_mass_field != "MassTable" or max(star_table) != min(star_table)):

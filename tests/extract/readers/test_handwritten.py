@@ -235,3 +235,26 @@ def test_the_files_of_a_snapshot_disagree_on_the_star_fields(snapdirs, field, pr
         del f["PartType5"][field]
     with pytest.raises(SnapshotError, match=rf"snapshot_002\.1\.hdf5: {problem}"):
         starforge.read_summary(snapdirs / "snapdir_002")
+
+
+@pytest.mark.parametrize("field", ["Potential", "SmoothingLength"])
+def test_the_files_of_a_snapshot_disagree_on_an_optional_gas_field(snapdirs, field):
+    """Before: the field was dropped for the whole snapshot without a word (the profiles'
+    potential of that snapshot missing, the others' present)."""
+    d = snapdirs / "snapdir_002"
+    with h5py.File(d / "snapshot_002.0.hdf5", "r+") as f:
+        if field not in f["PartType0"]:
+            f["PartType0"][field] = np.zeros(N_GAS // 2, np.float32)
+    with h5py.File(d / "snapshot_002.1.hdf5", "r+") as f:
+        if field in f["PartType0"]:
+            del f["PartType0"][field]
+    with pytest.raises(
+        SnapshotError,
+        match=rf"snapshot_002\.1\.hdf5: PartType0/{field} missing, but .*snapshot_002\.0\.hdf5 "
+        "of the same snapshot has it",
+    ):
+        starforge.read_snapshot(d)
+    # present in every file or in none: read
+    with h5py.File(d / "snapshot_002.0.hdf5", "r+") as f:
+        del f["PartType0"][field]
+    assert starforge.read_snapshot(d).gas.n == N_GAS
