@@ -197,8 +197,8 @@ def _check_same_snapshot(path, attrs, first, first_attrs):
 def _show(value):
     if value is None:
         return "(missing)"
-    flat = np.ravel(value)
-    return f"{flat[0]!r}" if flat.size == 1 else str(flat.tolist())
+    flat = np.ravel(value).tolist()  # Python numbers: numpy's print options do not apply
+    return f"{flat[0]!r}" if len(flat) == 1 else str(flat)
 
 
 def _check_totals(files, header, summed, ptypes):
