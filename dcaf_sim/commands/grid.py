@@ -155,11 +155,13 @@ def main(args):
                 f"{g.n_realizations} realizations"
             )
             for m in d["models"]:
-                r_cl = m["R_cl"] if m["R_cl"] is not None else float("nan")
+                # a benchmark model from an extraction has no R_cl of its own: its stars
+                # are placed by R_pl,* (the table's), not by a cluster radius
+                r_cl = "-" if m["R_cl"] is None else f"{m['R_cl']:.4g} pc"
                 t_bound = m["measurement_times_myr"]["bound fraction"]
                 print(
-                    f"  {m['name']}: M_cl={m['M_cl']:.6g} Msun R_cl={r_cl:.4g}"
-                    f" pc R_pl0={m['R_pl0']:.4g} pc M0={m['M0']:.6g} Msun t_ge={m['t_ge']:g}"
+                    f"  {m['name']}: M_cl={m['M_cl']:.6g} Msun R_cl={r_cl}"
+                    f" R_pl0={m['R_pl0']:.4g} pc M0={m['M0']:.6g} Msun t_ge={m['t_ge']:g}"
                     f" t_exp={m['t_exp']:g} Myr, to t_end={m['t_end']:g} Myr"
                     f" (bound fraction at {t_bound:g}) x{m['realizations']}"
                 )

@@ -194,7 +194,7 @@ def test_grid_values_of_the_wrong_type_are_refused(grid_keys, model_keys, proble
     assert grid.grid_from_dict({"models": [MODEL]}).n_realizations == 1
 
 
-def test_benchmark_model_from_extraction_outdir(tmp_path):
+def test_benchmark_model_from_extraction_outdir(tmp_path, capsys):
     from astropy.table import Table
 
     row = {
@@ -226,6 +226,11 @@ def test_benchmark_model_from_extraction_outdir(tmp_path):
     assert task.output == "runs/sf/001.h5"
     assert task.config["gas"]["f_cal"] == 0.2
     assert RunConfig.from_dict(task.config).to_dict()["gas"]["f_cal"] == 0.2
+    # the dry run lists it without a cluster radius (before: "R_cl=nan pc")
+    capsys.readouterr()
+    assert cli_main(["grid", str(f), "--dry-run"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("  sf:"))
+    assert " R_cl=- R_pl0=3 pc M0=4000 Msun " in line and "nan" not in line
 
 
 def test_dry_run_json_cli(capsys):
