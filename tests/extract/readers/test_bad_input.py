@@ -143,7 +143,13 @@ def test_nan_gas_velocity_only_matters_when_read(snapdir):
 
 
 def test_two_snapshots_at_the_same_time(snapdir):
-    shutil.copy(snapdir / "snapshot_001.hdf5", snapdir / "snapshot_001_copy.hdf5")
+    """Two states at one time: an error naming both (the same state twice is dropped:
+    tests/extract/readers/test_series_duplicates.py)."""
+    copy = snapdir / "snapshot_001_copy.hdf5"
+    shutil.copy(snapdir / "snapshot_001.hdf5", copy)
+    with h5py.File(copy, "r+") as f, h5py.File(snapdir / "snapshot_002.hdf5", "r") as other:
+        del f["PartType0"]
+        other.copy("PartType0", f)
     with pytest.raises(SnapshotValueError, match=r"Header/Time: t = 1 Myr, the same time as") as e:
         SnapshotSeries.open(snapdir)
     assert {e.value.file.name, *re.findall(r"snapshot_001\S*hdf5", e.value.problem)} == {
