@@ -11,7 +11,20 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["GasData", "Snapshot", "SnapshotError", "SnapshotValueError", "StarData"]
+__all__ = [
+    "PRESCRIBED_ATTRIBUTE",
+    "GasData",
+    "Snapshot",
+    "SnapshotError",
+    "SnapshotValueError",
+    "StarData",
+]
+
+#: The HDF5 attribute (GIZMO: of the Header; FLASH: of the file) by which D-CAF's
+#: synthetic writers mark a snapshot whose gas and stars are prescribed, not simulated:
+#: no mass moves from one to the other, so their sum is not conserved
+#: (``Snapshot.meta["prescribed"]``; docs/method.md section 1.5.3).
+PRESCRIBED_ATTRIBUTE = "DCAF_Prescribed"
 
 
 class SnapshotError(ValueError):
@@ -112,6 +125,10 @@ class StarData:
     velocity : (n, 3) float, km/s
     mass : (n,) float, Msun
     formation_time : (n,) float, Myr on the simulation clock, or NaN where unknown
+    protostellar_mass : (n,) float, Msun, or None
+        The star's own mass where the format keeps it apart from the gravitating
+        ``mass`` (GIZMO sinks: ``BH_Mass``, without the accretion reservoir); None
+        where the two are one.
     """
 
     id: np.ndarray
@@ -119,14 +136,16 @@ class StarData:
     velocity: np.ndarray
     mass: np.ndarray
     formation_time: np.ndarray
+    protostellar_mass: np.ndarray | None = None
 
     def __post_init__(self):
         n = len(self.id)
         for name in ("position", "velocity"):
             if np.shape(getattr(self, name)) != (n, 3):
                 raise ValueError(f"star {name} must have shape ({n}, 3)")
-        for name in ("mass", "formation_time"):
-            if np.shape(getattr(self, name)) != (n,):
+        for name in ("mass", "formation_time", "protostellar_mass"):
+            v = getattr(self, name)
+            if (v is not None or name != "protostellar_mass") and np.shape(v) != (n,):
                 raise ValueError(f"star {name} must have shape ({n},)")
 
     @property

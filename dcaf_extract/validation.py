@@ -57,6 +57,7 @@ STAR_RULES = {
     "velocity": ((3,), "finite"),
     "mass": ((), "positive"),
     "formation_time": ((), "time"),
+    "protostellar_mass": ((), "nonnegative"),  # 0 in a sink that has not accreted yet
 }
 
 
@@ -179,7 +180,12 @@ def _check_array(arr, key, tail, rule, n, *, path, what, sources):
                 f"{_entries(int(bad.sum()))} infinite (first at {{row}})",
             )
         return
-    ok = (arr > 0).all() if rule == "positive" else np.isfinite(arr).all()
+    if rule == "positive":
+        ok = (arr > 0).all()
+    elif rule == "nonnegative":
+        ok = (arr >= 0).all()
+    else:
+        ok = np.isfinite(arr).all()
     if ok:
         return
     finite = np.isfinite(arr)
@@ -194,13 +200,18 @@ def _check_array(arr, key, tail, rule, n, *, path, what, sources):
             int(rows[0]),
             f"{_entries(len(rows))} NaN or infinite (first at {{row}})",
         )
-    rows = np.flatnonzero(~(arr > 0))
+    if rule == "nonnegative":
+        rows = np.flatnonzero(~(arr >= 0))
+        problem = "negative"
+    else:
+        rows = np.flatnonzero(~(arr > 0))
+        problem = "zero or negative"
     _fail(
         sources,
         path,
         fallback,
         int(rows[0]),
-        f"{_entries(len(rows))} zero or negative (first at {{row}})",
+        f"{_entries(len(rows))} {problem} (first at {{row}})",
     )
 
 

@@ -213,6 +213,11 @@ class Dialect:
     star_time_fields : tuple of str
         The stars' formation-time fields (a time in code units), the first one present
         taken; with none, the formation times are NaN (unknown).
+    star_protostellar_fields : tuple of str
+        Fields holding a star's own (protostellar) mass where it differs from the
+        gravitating mass of ``star_mass_fields`` (GIZMO's sinks: ``BH_Mass``, without the
+        accretion reservoir); the first one present is read into
+        ``StarData.protostellar_mass``.
     foreign : callable, optional
         ``foreign(f) -> (problem, code)`` for an open file that has a Header: why it is
         another code's file and which (the code may be None), or ``(None, None)``.
@@ -227,6 +232,7 @@ class Dialect:
     star_type: int = 4
     star_mass_fields: tuple = ("Masses",)
     star_time_fields: tuple = ()
+    star_protostellar_fields: tuple = ()
     foreign: Callable | None = None
     yt_classes: tuple = ()
 

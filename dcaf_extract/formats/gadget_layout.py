@@ -50,6 +50,9 @@ class Layout:
     star_mass_field, star_time_field : str or None
         The fields the stars' masses ("MassTable" for the Header's) and formation times
         are read from (None: no star, or no formation time).
+    star_protostellar_field : str or None
+        The field of the stars' protostellar mass (``Dialect.star_protostellar_fields``),
+        None where the files have none or it is the mass field itself.
     has_potential, has_smoothing_length : bool
         Every file's gas has ``Potential`` / ``SmoothingLength``.
     """
@@ -62,6 +65,7 @@ class Layout:
     star_mass_table: float | None
     star_mass_field: str | None
     star_time_field: str | None
+    star_protostellar_field: str | None
     has_potential: bool
     has_smoothing_length: bool
 
@@ -130,7 +134,10 @@ def _star_fields(path, f, g, dialect):
     t_field = next((n for n in dialect.star_time_fields if n in g), None)
     if t_field:
         fields = (*fields, t_field)
-    return fields, mass, table, t_field
+    own = next((n for n in dialect.star_protostellar_fields if n in g and n != mass), None)
+    if own:
+        fields = (*fields, own)
+    return fields, mass, table, t_field, own
 
 
 def _open_group(path, f, group):
@@ -233,7 +240,7 @@ def validate_layout(files, dialect):
     Layout
     """
     gas_counts, star_counts = [], []
-    star_mass_field = star_time_field = None
+    star_mass_field = star_time_field = star_own_field = None
     optional_in = {name: [] for name in OPTIONAL_GAS}  # (file, has it) per file with gas
     var_mass = []  # per file with gas: does it hold a gas Masses block?
     mass_table = []  # MassTable[0] of the files without one
@@ -283,7 +290,7 @@ def validate_layout(files, dialect):
                     for name in OPTIONAL_GAS:
                         optional_in[name].append((path, name in g))
                 else:
-                    fields, mass, m, t_field = _star_fields(path, f, g, dialect)
+                    fields, mass, m, t_field, own = _star_fields(path, f, g, dialect)
                     if m is not None:
                         star_table.append(m)
                     if star_files:  # the same fields as the first file with stars
@@ -291,9 +298,13 @@ def validate_layout(files, dialect):
                         _same_star_field(
                             path, group, "formation time", t_field, star_time_field, star_files
                         )
+                        _same_star_field(
+                            path, group, "protostellar mass", own, star_own_field, star_files
+                        )
                     star_files.append(path)
                     star_mass_field = star_mass_field or mass
                     star_time_field = star_time_field or t_field
+                    star_own_field = star_own_field or own
                 for name in fields:
                     _check_dataset(path, group, name, g[name], count, ptype)
             gas_counts.append(int(this[GAS_TYPE]))
@@ -332,6 +343,7 @@ def validate_layout(files, dialect):
         star_mass_table=star_table[0] if star_table else None,
         star_mass_field=star_mass_field,
         star_time_field=star_time_field,
+        star_protostellar_field=star_own_field,
         has_potential=has_potential,
         has_smoothing_length=has_hsml,
     )

@@ -14,7 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..snapshot import GasData, Snapshot, SnapshotError, SnapshotValueError, StarData
+from ..snapshot import (
+    PRESCRIBED_ATTRIBUTE,
+    GasData,
+    Snapshot,
+    SnapshotError,
+    SnapshotValueError,
+    StarData,
+)
 from ..validation import check_gas, check_stars, sources_by_rows
 from . import DEFAULT_ENGINE, check_engine
 from .gadget import (
@@ -120,6 +127,8 @@ def _star_data(path, files, layout, units, dialect):
         columns["mass"] = (m_field, f64, mu)
     if t_field:
         columns["formation_time"] = (t_field, f64, tu)
+    if layout.star_protostellar_field:
+        columns["protostellar_mass"] = (layout.star_protostellar_field, f64, mu)
     group = dialect.star_group
     arrays = read_columns(files, group, columns)
     if m_field == "MassTable":
@@ -155,6 +164,8 @@ def _source_names(layout, fields, dialect):
     )
     if layout.star_time_field:
         names["stars.formation_time"] = f"{group}/{layout.star_time_field}"
+    if layout.star_protostellar_field:
+        names["stars.protostellar_mass"] = f"{group}/{layout.star_protostellar_field}"
     return names
 
 
@@ -197,6 +208,8 @@ def _meta(files, units, engine, header, layout, box):
         "box_size_pc": box,
         "star_mass_field": layout.star_mass_field,
         "star_time_field": layout.star_time_field,
+        "star_protostellar_field": layout.star_protostellar_field,
+        "prescribed": bool(header.get(PRESCRIBED_ATTRIBUTE, 0)),
         "header": header,
     }
 

@@ -5,10 +5,14 @@ snapshot, a directory ``snapdir_NNN`` of ``snapshot_NNN.K.hdf5`` (K = 0 ..
 ``NumFilesPerSnapshot`` - 1). Gas is ``PartType0`` (Coordinates, Velocities, Masses,
 Density, SmoothingLength, and Potential where the run wrote it; without a Masses block,
 every gas particle weighs the Header's ``MassTable[0]``); stars are ``PartType5``
-(ParticleIDs, Coordinates, Velocities, ``BH_Mass`` where present else ``Masses``, and the
+(ParticleIDs, Coordinates, Velocities, the gravitating mass ``Masses`` (else ``BH_Mass``,
+else the Header's MassTable), the protostellar mass ``BH_Mass`` where present, and the
 formation time ``ProtoStellarAge``, else ``StellarFormationTime``, a time in code units
-despite its name). A snapshot before the first star has no ``PartType5`` group. A file
-with a ``Config`` group is AREPO's or GADGET-4's, not GIZMO's.
+despite its name). A GIZMO sink's ``Masses`` is its ``BH_Mass`` plus the mass in its
+accretion reservoir ``BH_Mass_AlphaDisk`` (GIZMO's user guide, snapshot fields of
+particle type 5): the mass that gravitates and that gas + stars conserve. A snapshot
+before the first star has no ``PartType5`` group. A file with a ``Config`` group is
+AREPO's or GADGET-4's, not GIZMO's.
 
 Code units come from the Header's ``UnitLength_In_CGS``, ``UnitMass_In_CGS`` and
 ``UnitVelocity_In_CGS`` and are passed to yt as ``unit_base`` (yt ignores them
@@ -104,8 +108,11 @@ DIALECT = gadget.Dialect(
     code=CODE,
     units=GizmoUnits,
     star_type=5,
-    star_mass_fields=("BH_Mass", "Masses"),
+    # the gravitating mass (star + accretion reservoir) moves the stars and counts in the
+    # SFE; BH_Mass (the star alone) is kept beside it (docs/method.md section 1.5.3)
+    star_mass_fields=("Masses", "BH_Mass"),
     star_time_fields=("ProtoStellarAge", "StellarFormationTime"),
+    star_protostellar_fields=("BH_Mass",),
     foreign=_foreign,
     # GIZMO before 2021 wrote no GIZMO_version: yt takes such files for Gadget
     yt_classes=("GizmoDataset", "GadgetHDF5Dataset"),
@@ -173,8 +180,8 @@ def read_summary(path):
     -------
     dict
         time_myr, center_pc (domain centre, None without a BoxSize), n_gas, n_stars,
-        gas_mass_msun, star_mass_msun (stellar mass from
-        ``BH_Mass`` where present, else ``Masses``, as :func:`read_snapshot` does).
+        gas_mass_msun, star_mass_msun (the stars' gravitating mass ``Masses``, else
+        ``BH_Mass``, as :func:`read_snapshot` reads it).
     """
     return gadget_layout.read_summary(path, DIALECT)
 

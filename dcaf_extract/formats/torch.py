@@ -33,7 +33,14 @@ import h5py
 import numpy as np
 
 from ..amuse_store import read_stars as read_amuse_stars
-from ..snapshot import GasData, Snapshot, SnapshotError, SnapshotValueError, StarData
+from ..snapshot import (
+    PRESCRIBED_ATTRIBUTE,
+    GasData,
+    Snapshot,
+    SnapshotError,
+    SnapshotValueError,
+    StarData,
+)
 from ..validation import Source, check_stars
 from . import DEFAULT_ENGINE, STAR_SOURCES, check_engine, flash
 from .flash import (
@@ -503,7 +510,9 @@ def read_stars(
     with flash.open_file(path) as f:
         lo, hi = flash.domain_pc(f, path)
         n_blocks = f["node type"].shape[0]
+        prescribed = bool(f.attrs.get(PRESCRIBED_ATTRIBUTE, 0))
     meta = {
+        "prescribed": prescribed,
         "n_blocks": n_blocks,
         "particle_file": str(part_path) if part_path is not None else None,
         "kind": "plt" if is_plot else "chk",
@@ -571,7 +580,10 @@ def read_snapshot(
     path, is_plot, part_path = _locate(path, star_source, particle_file)
     has_gpot, chk_particles, precision = flash.check_files(path, part_path)
     gas, grid = flash.read_gas(path, part_path, has_gpot, with_bgpt=with_bgpt, engine=engine)
+    with flash.open_file(path) as f:
+        prescribed = bool(f.attrs.get(PRESCRIBED_ATTRIBUTE, 0))
     meta = {
+        "prescribed": prescribed,
         "sources": grid["sources"],
         "n_blocks": grid["n_blocks"],
         "n_leaves": grid["n_leaves"],

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..atomic_write import atomic_directory, atomic_file
 from ..formats.starforge import STARFORGE_UNITS, GizmoUnits
-from ..snapshot import GasData, StarData
+from ..snapshot import PRESCRIBED_ATTRIBUTE, GasData, StarData
 
 __all__ = [
     "DEFAULT_BLOCK_SIZE",
@@ -222,6 +222,7 @@ def _base_header(code, time_myr, box_size_pc, n_files, double, extra):
         "UnitMass_In_CGS": np.float64(code.mass_cgs),
         "UnitVelocity_In_CGS": np.float64(code.velocity_cgs),
         "GIZMO_version": np.int32(GIZMO_VERSION),
+        PRESCRIBED_ATTRIBUTE: np.int32(1),  # gas and stars prescribed, not simulated
     }
     if extra:
         header.update(extra)

@@ -47,7 +47,7 @@ from ..amuse_store import write_stars
 from ..atomic_write import atomic_file
 from ..formats.flash import MYR_S
 from ..formats.torch import amuse_file_for
-from ..snapshot import StarData
+from ..snapshot import PRESCRIBED_ATTRIBUTE, StarData
 from .flash_layout import (
     flash_parameters,
     particle_table,
@@ -237,6 +237,7 @@ def write_torch_snapshot(
 
         with h5py.File(temporary(grid_path), "w") as f:
             write_headers(f, params)
+            f.attrs[PRESCRIBED_ATTRIBUTE] = np.int32(1)  # gas and stars prescribed
             write_tree(f, tree, base_blocks, nxb)
             src_pos = np.concatenate([flash_stars.position, flash_sinks.position]).reshape(-1, 3)
             src_mass = np.concatenate([flash_stars.mass, flash_sinks.mass])

@@ -101,6 +101,7 @@ class NpzSeries:
             gas=gas,
             stars=stars,
             center=CENTER.copy(),
+            meta={"prescribed": True},  # a planted model: gas + stars is not conserved
         )
 
     def file_info(self):

@@ -224,7 +224,8 @@ def test_snapshots_named_two_ways_are_read_as_one_run_and_info_says_so(snapdirs,
 @pytest.mark.parametrize(
     ("field", "problem"),
     [
-        ("BH_Mass", r"the stars' mass is PartType5/Masses here, PartType5/BH_Mass in "),
+        ("Masses", r"the stars' mass is PartType5/BH_Mass here, PartType5/Masses in "),
+        ("BH_Mass", r"the stars' protostellar mass is in no field here, PartType5/BH_Mass in "),
         ("ProtoStellarAge", r"the stars' formation time is in no field here, PartType5/Proto"),
     ],
 )

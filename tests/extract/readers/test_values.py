@@ -50,7 +50,8 @@ def _replace(path, dataset, data):
         ("PartType0/Density", 3, -2.0, r"1 entry is zero or negative \(first at row 3"),
         ("PartType0/SmoothingLength", 4, 0.0, r"1 entry is zero or negative \(first at row 4"),
         ("PartType0/Potential", 11, np.inf, r"1 entry is NaN or infinite \(first at row 11\)"),
-        ("PartType5/BH_Mass", 2, -0.5, r"1 entry is zero or negative \(first at row 2"),
+        ("PartType5/Masses", 2, 0.0, r"1 entry is zero or negative \(first at row 2"),
+        ("PartType5/BH_Mass", 2, -0.5, r"1 entry is negative \(first at row 2"),
         ("PartType5/ProtoStellarAge", 1, np.inf, r"1 entry is infinite \(first at row 1\)"),
     ],
 )

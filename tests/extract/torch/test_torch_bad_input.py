@@ -186,9 +186,8 @@ def test_writer_rejects_stars_outside_the_box_and_leaves_nothing(tmp_path):
         mass=np.array([1.0]),
         formation_time=np.zeros(1),
     )
-    both = StarData(
-        *(np.concatenate([getattr(stars, k), getattr(far, k)]) for k in StarData.__annotations__)
-    )
+    keys = ("id", "position", "velocity", "mass", "formation_time")
+    both = StarData(**{k: np.concatenate([getattr(stars, k), getattr(far, k)]) for k in keys})
     with pytest.raises(ValueError, match=r"outside the FLASH domain \(ids \[99\]"):
         _write(tmp_path, stars=both)
     assert list(tmp_path.iterdir()) == []
