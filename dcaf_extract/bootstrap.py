@@ -38,10 +38,14 @@ two radii, from the onset snapshot's gas counted at the region curve
 (:data:`REGION_CURVE_FACTORS`; docs/method.md section 1.7.3).
 
 The resampling schemes are in :mod:`dcaf_extract.bootstrap_resampling`, the batched
-fits (vectorised :mod:`dcaf_extract.gasfit` and :mod:`dcaf_extract.births`) in
+fits (the point fits of :mod:`dcaf_extract.gasfit` and :mod:`dcaf_extract.births` on all
+resamples at once: a resample of the data themselves gives the point estimates) in
 :mod:`dcaf_extract.bootstrap_fits`; this module drives them over a series
-(:func:`bootstrap_series`) and turns the resamples into the tables' intervals, and keeps
-every public name of the three. Units: pc, Msun, km/s, Myr.
+(:func:`bootstrap_series`), turns the resamples into the tables' intervals and keeps
+every public name of the three. The intervals are those of the finite resamples; the
+others are counted per parameter with their reason, and an interval the resamples are
+biased in is flagged (:meth:`BootstrapResult.summary_rows`, bootstrap_summary.ecsv, and
+:meth:`BootstrapResult.notes`; docs/method.md section 1.7.7). Units: pc, Msun, km/s, Myr.
 """
 
 import warnings
@@ -52,6 +56,7 @@ import numpy as np
 from . import plummer
 from .births import R_PL0_OVER_R_CL, fit_dispersion_profile
 from .bootstrap_fits import (
+    expanded_groups,
     fit_dispersion_weighted,
     fit_onset_radius_batch,
     fit_plummer_radius_weighted,
@@ -76,13 +81,16 @@ from .bootstrap_resampling import (
     widen_inside_radii,
 )
 from .constants import G_PC_KMS2_PER_MSUN, MYR_PER_PC_PER_KMS
-from .schema import INTERVAL_PARAMETERS, interval_names
+from .schema import BENCHMARK, INTERVAL_PARAMETERS, interval_names
 
 __all__ = [
     "DEFAULT_RESAMPLES",
     "DEFAULT_SEED",
     "GAS_RESAMPLING",
     "INTERVAL_PERCENTILES",
+    "BIAS_FRACTION",
+    "INTERVAL_METHODS",
+    "DEGENERATE_REASONS",
     "PARAMETERS",
     "EXACT_PARAMETERS",
     "BootstrapResult",
@@ -109,6 +117,8 @@ __all__ = [
     "birth_arrays",
     "bootstrap_series",
     "fit_resamples",
+    "degenerate_reasons",
+    "is_biased",
     "percentile_summary",
     "interval_names",
     "interval_values",
@@ -125,6 +135,67 @@ DEFAULT_RESAMPLES = 200
 DEFAULT_SEED = 0
 #: The interval: 16th percentile, median, 84th percentile (a 68% interval).
 INTERVAL_PERCENTILES = (16.0, 50.0, 84.0)
+#: An interval is flagged biased when its median lies further than this fraction of
+#: its half-width from the point estimate, or the point lies outside it (docs/method.md
+#: section 1.7.7).
+BIAS_FRACTION = 0.5
+#: ``interval_method`` of bootstrap_summary.ecsv: how the interval was made, or why
+#: there is none.
+INTERVAL_METHODS = {
+    "percentile": "16th and 84th percentiles of the finite resamples",
+    "none: point undefined": "the point estimate is NaN: no interval",
+    "none: point infinite": "the point estimate is infinite: no interval",
+    "none: no finite resample": "no resample gives a finite value",
+}
+#: Why a resample has no finite value of a parameter (``degenerate_reason``).
+DEGENERATE_REASONS = {
+    "no_onset_gas_inside_a_radius": "no onset gas inside a retention radius",
+    "M0_undefined": "no Plummer mass M0 fits",
+    "f_cal_F_ret_max_ge_1": "f_cal F_ret,max >= 1",
+    "no_snapshot_after_peak": "no snapshot after the retention peak",
+    "t_ge_at_t0": "t_ge at t0",
+    "too_few_stars": "too few stars for the birth fit",
+    "no_velocity_dispersion": "no velocity dispersion among the stars drawn",
+    "no_gas_in_the_region": "no gas inside the region at t0",
+    "region_not_drawn": "the region radius was not drawn",
+    "undefined": "a fit without a finite answer",
+}
+#: The reasons that can leave each parameter without a finite value, first first.
+_CAUSES = {
+    "F_ret_max": ("no_onset_gas_inside_a_radius", "M0_undefined"),
+    "t_ge": ("no_onset_gas_inside_a_radius", "M0_undefined"),
+    "t_exp": (
+        "no_onset_gas_inside_a_radius",
+        "M0_undefined",
+        "f_cal_F_ret_max_ge_1",
+        "no_snapshot_after_peak",
+    ),
+    "tau_col": (
+        "no_onset_gas_inside_a_radius",
+        "M0_undefined",
+        "f_cal_F_ret_max_ge_1",
+        "t_ge_at_t0",
+    ),
+    "t_ff": ("no_onset_gas_inside_a_radius", "M0_undefined"),
+    "SFE": ("no_onset_gas_inside_a_radius", "M0_undefined"),
+    "R_pl0": ("no_onset_gas_inside_a_radius",),
+    "M0": ("no_onset_gas_inside_a_radius", "M0_undefined"),
+    "R_pl_star": ("too_few_stars",),
+    "sigma0": ("too_few_stars", "no_velocity_dispersion"),
+    "kappa_sigma": ("too_few_stars", "no_velocity_dispersion"),
+    "eta_r": ("too_few_stars", "no_onset_gas_inside_a_radius"),
+    "eta_sigma": (
+        "too_few_stars",
+        "no_velocity_dispersion",
+        "no_onset_gas_inside_a_radius",
+        "M0_undefined",
+    ),
+    "R_pl_ge": ("no_onset_gas_inside_a_radius", "M0_undefined", "f_cal_F_ret_max_ge_1"),
+    "region_radius": ("region_not_drawn",),
+    "M_gas_region_t0": (),
+    "M_gas_total_t0": (),
+    "SFE_region": ("no_gas_in_the_region",),
+}
 
 #: benchmark.ecsv parameters that get an interval (the schema's list).
 PARAMETERS = INTERVAL_PARAMETERS
@@ -149,7 +220,7 @@ class BootstrapResult:
     ----------
     draws : dict
         Parameter name (:data:`PARAMETERS`) -> (B,) values, one per resample (NaN where
-        a resample's fit is undefined).
+        a resample's fit is undefined; tau_col infinite where its peak is at t0).
     gas : dict
         ``R_pl``, ``S``, ``M_pl``: (B, n_t) per-snapshot Plummer fits of the snapshots at
         and after t0.
@@ -157,19 +228,133 @@ class BootstrapResult:
         Resampled F_ret(f_i, t) of every snapshot.
     settings : dict
         n_resamples, seed, block (snapshots), gas_resampling, percentiles, n_failed
-        and ``failed`` (its reasons), onset_parcels (the gas elements, or for the
-        resampling by mass the parcels, a resample draws at the onset), region (how
-        the region was redrawn), overdispersion.
+        and ``failed`` (its reasons), ``degenerate`` (parameter -> {reason: number of
+        resamples without a finite value}, :data:`DEGENERATE_REASONS`), onset_parcels
+        (the gas elements, or for the resampling by mass the parcels, a resample draws
+        at the onset), region (how the region was redrawn), overdispersion.
+    point : dict or None
+        The point estimates the intervals are about (the benchmark row), where given.
     """
 
     draws: dict
     gas: dict
     retention: np.ndarray
     settings: dict = field(default_factory=dict)
+    point: dict | None = None
 
-    def summary(self):
-        """Parameter -> (lo, median, hi) at :data:`INTERVAL_PERCENTILES`."""
-        return {k: percentile_summary(v) for k, v in self.draws.items()}
+    @property
+    def n_resamples(self):
+        """The number of resamples B."""
+        return len(next(iter(self.draws.values())))
+
+    def summary(self, point=None):
+        """Parameter -> (lo, median, hi) at :data:`INTERVAL_PERCENTILES` of the finite
+        resamples (docs/method.md section 1.7.7).
+
+        ``point`` (default: the point estimates the bootstrap was given): a parameter
+        whose point estimate is NaN or infinite gets no interval (NaNs).
+        """
+        point = self.point if point is None else point
+        out = {}
+        for name, values in self.draws.items():
+            if point is not None and name in point and not np.isfinite(point[name]):
+                out[name] = (np.nan, np.nan, np.nan)
+            else:
+                out[name] = percentile_summary(values)
+        return out
+
+    def summary_rows(self, point=None):
+        """The rows of ``bootstrap_summary.ecsv``, one per parameter of :data:`PARAMETERS`.
+
+        Each row: ``parameter``, ``unit`` (its benchmark.ecsv unit, that of the row's
+        values), ``point`` (the point estimate, NaN where none was given),
+        ``lo``, ``median``, ``hi`` (:meth:`summary`), ``bias`` (median - point),
+        ``biased`` (:data:`BIAS_FRACTION`), ``n_finite``, ``n_degenerate`` (resamples
+        with and without a finite value), ``degenerate_reason`` (the most common reason
+        of the latter, :data:`DEGENERATE_REASONS`; "" where there are none) and
+        ``interval_method`` (:data:`INTERVAL_METHODS`). Units: those of benchmark.ecsv.
+        """
+        point = self.point if point is None else point
+        summary = self.summary(point)
+        degenerate = self.settings.get("degenerate", {})
+        rows = []
+        for name in PARAMETERS:
+            x = np.asarray(self.draws[name], dtype=float)
+            n_finite = int(np.sum(np.isfinite(x)))
+            p = float(point[name]) if point is not None and name in point else np.nan
+            lo, med, hi = summary[name]
+            if point is not None and name in point and np.isnan(p):
+                method = "none: point undefined"
+            elif point is not None and name in point and np.isinf(p):
+                method = "none: point infinite"
+            elif n_finite == 0:
+                method = "none: no finite resample"
+            else:
+                method = "percentile"
+            reasons = degenerate.get(name, {})
+            n_degenerate = len(x) - n_finite
+            reason = max(reasons, key=reasons.get) if reasons else ""
+            rows.append(
+                {
+                    "parameter": name,
+                    "unit": BENCHMARK[name].unit,
+                    "point": p,
+                    "lo": lo,
+                    "median": med,
+                    "hi": hi,
+                    "bias": med - p,
+                    "biased": is_biased(p, lo, med, hi),
+                    "n_finite": n_finite,
+                    "n_degenerate": n_degenerate,
+                    "degenerate_reason": reason or ("undefined" if n_degenerate else ""),
+                    "interval_method": method,
+                }
+            )
+        return rows
+
+    def notes(self, point=None):
+        """Parameter -> one line for a user, where its interval is biased, where some
+        resamples have no finite value, or where the point estimate has no interval.
+
+        E.g. ``"t_exp: the point estimate 0.44 Myr lies outside its 68% interval [0.52,
+        0.81] Myr (bias +0.22 Myr); 28 of 200 --bootstrap resamples degenerate (t_ge at
+        t0)"``. Parameters without anything to say are left out.
+        """
+        out = {}
+        for row in self.summary_rows(point):
+            name, p = row["parameter"], row["point"]
+            unit = _unit_text(BENCHMARK[name].unit)
+            parts = []
+            if row["interval_method"].startswith("none: point"):
+                parts.append(
+                    "no 68% interval: the point estimate is "
+                    + ("undefined" if np.isnan(p) else "infinite")
+                )
+            elif row["biased"]:
+                lo, med, hi, bias = row["lo"], row["median"], row["hi"], row["bias"]
+                f_p, f_lo, f_med, f_hi = _distinct(p, lo, med, hi)
+                if _outside(p, lo, hi):
+                    parts.append(
+                        f"the point estimate {f_p}{unit} lies outside its 68% interval "
+                        f"[{f_lo}, {f_hi}]{unit} (bias {bias:+.2g}{unit})"
+                    )
+                else:
+                    half = 0.5 * (hi - lo)
+                    parts.append(
+                        f"the resamples' median {f_med}{unit} lies {abs(bias) / half:.0%} "
+                        f"of the 68% interval's half-width from the point estimate "
+                        f"{f_p}{unit} (bias {bias:+.2g}{unit})"
+                    )
+            if row["n_degenerate"]:
+                why = DEGENERATE_REASONS.get(row["degenerate_reason"], row["degenerate_reason"])
+                more = len(self.settings.get("degenerate", {}).get(name, {})) > 1
+                parts.append(
+                    f"{row['n_degenerate']} of {self.n_resamples} --bootstrap resamples "
+                    f"degenerate ({why}{' and others' if more else ''})"
+                )
+            if parts:
+                out[name] = f"{name}: " + "; ".join(parts)
+        return out
 
     def gas_intervals(self):
         """The gas table's interval columns: M_pl_lo, M_pl_hi, R_pl_lo, R_pl_hi (n_t,)."""
@@ -184,28 +369,60 @@ class BootstrapResult:
         return {"F_ret_lo": lo.ravel(), "F_ret_hi": hi.ravel()}
 
 
-def percentile_summary(values, percentiles=INTERVAL_PERCENTILES):
-    """(lo, median, hi) of ``values`` ignoring NaN; +inf values count as the largest.
+def _unit_text(unit):
+    """A unit of :mod:`dcaf_extract.schema` as a note writes it after a number."""
+    return {"": "", "solMass": " Msun", "km / s": " km/s"}.get(unit, f" {unit}")
 
-    Percentiles interpolate linearly between order statistics; where an infinite value
-    takes part, the nearest order statistic is taken instead. All NaN: NaNs.
+
+def _distinct(point, *others):
+    """``point`` and ``others`` written with 3 significant digits, or up to 6 where fewer
+    would write the point like one of the others it differs from."""
+    for digits in range(3, 7):
+        text = [f"{v:.{digits}g}" for v in (point, *others)]
+        if all(t != text[0] or v == point for t, v in zip(text[1:], others, strict=True)):
+            break
+    return text
+
+
+def _outside(point, lo, hi):
+    """The point lies outside [lo, hi] by more than rounding (1e-9 of its size)."""
+    tol = 1e-9 * abs(point)
+    return point < lo - tol or point > hi + tol
+
+
+def is_biased(point, lo, median, hi, *, fraction=BIAS_FRACTION):
+    """Whether an interval (lo, median, hi) is biased away from its point estimate: the
+    point lies outside [lo, hi], or further than ``fraction`` of the half-width from the
+    median (docs/method.md section 1.7.7). False where any of them is not finite."""
+    values = (point, lo, median, hi)
+    if not all(np.isfinite(v) for v in values):
+        return False
+    tol = 1e-9 * abs(point)
+    return bool(_outside(point, lo, hi) or abs(median - point) > fraction * 0.5 * (hi - lo) + tol)
+
+
+def percentile_summary(values, percentiles=INTERVAL_PERCENTILES):
+    """(lo, median, hi) of the finite ``values`` (NaN and infinite ones left out; they are
+    counted apart, docs/method.md section 1.7.7). Percentiles interpolate linearly
+    between order statistics. No finite value: NaNs.
     """
     x = np.asarray(values, dtype=float)
-    x = x[~np.isnan(x)]
+    x = x[np.isfinite(x)]
     if len(x) == 0:
         return tuple(np.nan for _ in percentiles)
-    if np.all(np.isfinite(x)):
-        return tuple(float(q) for q in np.percentile(x, percentiles))
-    return tuple(float(q) for q in np.percentile(x, percentiles, method="nearest"))
+    return tuple(float(q) for q in np.percentile(x, percentiles))
 
 
 def birth_arrays(records):
     """The ``births`` dict of :func:`bootstrap_series` from birth records: ``r`` (pc, about
-    the analysis centre), ``velocity`` (km/s), ``mass`` (Msun)."""
+    the analysis centre), ``velocity`` (km/s), ``mass`` (Msun), of the records that are
+    stars of their own (``records.counted`` where the records say: the point fits leave
+    out the stars merged into another)."""
+    keep = np.asarray(getattr(records, "counted", np.ones(records.n, dtype=bool)), dtype=bool)
     return {
-        "r": np.linalg.norm(records.position, axis=1),
-        "velocity": records.velocity,
-        "mass": records.mass,
+        "r": np.linalg.norm(records.position[keep], axis=1),
+        "velocity": records.velocity[keep],
+        "mass": records.mass[keep],
     }
 
 
@@ -254,7 +471,9 @@ def bootstrap_series(
     onset_residual, dispersion_method, stars_per_bin, Mdot
         As the extraction's options.
     point : dict, optional
-        The point estimates (``R_pl_star``), a starting value for the birth fit.
+        The point estimates (the benchmark row; NaN where the data cannot give a
+        parameter): kept with the result, whose intervals, summary rows and notes are
+        about them (:meth:`BootstrapResult.summary_rows`; a NaN point gets no interval).
     overdispersed : bool
         Widen the draws of the masses inside each radius by sqrt(phi), phi the
         clumpiness of the gas there (:func:`overdispersion`, from the octants of the bin
@@ -353,6 +572,7 @@ def bootstrap_series(
         block=int(block),
         gas_resampling=gas_resampling,
         percentiles=list(INTERVAL_PERCENTILES),
+        interval_method="percentile",
     )
     return result
 
@@ -427,6 +647,10 @@ def fit_resamples(
 ):
     """The fits of docs/method.md sections 1.3-1.5 on B resampled series at once.
 
+    Each is the point fit on the resampled series (:mod:`dcaf_extract.bootstrap_fits`):
+    a resample that draws every snapshot once, every gas bin at its own mass and every
+    star once gives the point estimates.
+
     Parameters
     ----------
     times : (n,) float
@@ -447,7 +671,7 @@ def fit_resamples(
     f_cal, onset_residual, dispersion_method, stars_per_bin, Mdot
         The extraction's options.
     point : dict, optional
-        Point estimates (``R_pl_star`` starts the birth fit).
+        Point estimates, kept with the result (:attr:`BootstrapResult.point`).
     region_radius : (B,) float, optional
         Each resample's region radius, pc (None: NaN, not counted as a failure).
     region_gas_t0 : (B,) float, optional
@@ -456,11 +680,12 @@ def fit_resamples(
 
     Returns
     -------
-    BootstrapResult (``settings`` holds ``n_failed``)
+    BootstrapResult (``settings`` holds ``n_failed``, ``failed`` and ``degenerate``)
     """
     times = np.asarray(times, dtype=float)
     radii = np.asarray(radii, dtype=float)
     enclosed = np.asarray(enclosed, dtype=float)
+    weights = np.asarray(weights)
     n_b, n = enclosed.shape[:2]
     m = len(radii)
     after_i = np.arange(i0, n)
@@ -477,15 +702,18 @@ def fit_resamples(
     r_pl, s = fit_retention_batch(radii, rows_f, np.repeat(r_pl0, k), np.repeat(e0, k, axis=0))
     r_pl, s = r_pl.reshape(n_b, k), s.reshape(n_b, k)
 
-    # global mass M0 over the snapshots drawn
-    g = plummer.enclosed_fraction(radii[None, None, :], r_pl[:, :, None])
-    h = s[:, :, None] * g
-    usable = np.isfinite(r_pl) & (weights > 0)
-    wt = np.where(usable, weights, 0)[:, :, None]
+    # global mass M0 (gasfit.fit_global_mass) over the usable snapshots drawn
+    h = s[:, :, None] * plummer.enclosed_fraction(radii[None, None, :], r_pl[:, :, None])
     e_after = enclosed[:, after_i, :m]
-    num = np.sum(wt * np.where(usable[:, :, None], e_after * h, 0.0), axis=(1, 2))
-    den = np.sum(wt * np.where(usable[:, :, None], h * h, 0.0), axis=(1, 2))
-    m0 = np.divide(num, den, out=np.full(n_b, np.nan), where=den > 0)
+    m0 = np.full(n_b, np.nan)
+    usable = np.isfinite(r_pl) & (weights > 0)
+    for rows, idx in expanded_groups(np.where(usable, weights, 0)):
+        hh = h[rows[:, None], idx].reshape(len(rows), -1)
+        yy = e_after[rows[:, None], idx].reshape(len(rows), -1)
+        den = np.sum(hh * hh, axis=1)
+        m0[rows] = np.divide(
+            np.sum(yy * hh, axis=1), den, out=np.full(len(rows), np.nan), where=den > 0
+        )
 
     two = fit_two_phase_batch(
         times[after_i],
@@ -502,23 +730,28 @@ def fit_resamples(
     # birth fits
     r_star_in = np.asarray(births["r"], dtype=float)
     v_star = np.asarray(births["velocity"], dtype=float).reshape(-1, 3)
-    n_star = len(r_star_in)
     w_star = np.asarray(star_weights)
-    start = None if point is None else point.get("R_pl_star")
-    r_star = fit_plummer_radius_weighted(r_star_in, w_star, start=start)
+    n_drawn = np.sum(np.where(r_star_in[None, :] > 0, w_star, 0), axis=1)
+    r_star = fit_plummer_radius_weighted(r_star_in, w_star)
     if dispersion_method == "likelihood":
         sigma0, kappa = fit_dispersion_weighted(r_star_in, v_star, w_star, r_star)
+        few = n_drawn < 3
     else:
-        sigma0, kappa = np.empty(n_b), np.empty(n_b)
-        for b in range(n_b):
-            idx = np.repeat(np.arange(n_star), w_star[b])
-            sigma0[b], kappa[b] = fit_dispersion_profile(
-                r_star_in[idx],
-                v_star[idx],
-                r_star[b],
-                method=dispersion_method,
-                stars_per_bin=stars_per_bin,
-            )
+        sigma0, kappa = np.full(n_b, np.nan), np.full(n_b, np.nan)
+        few = n_drawn < max(3, 2 * int(stars_per_bin))
+        for b in np.nonzero(np.isfinite(r_star) & ~few)[0]:
+            idx = np.repeat(np.arange(len(r_star_in)), w_star[b])
+            try:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    sigma0[b], kappa[b] = fit_dispersion_profile(
+                        r_star_in[idx],
+                        v_star[idx],
+                        r_star[b],
+                        method=dispersion_method,
+                        stars_per_bin=stars_per_bin,
+                    )
+            except ValueError:  # no velocity dispersion among the stars drawn
+                pass
     m_star = float(np.sum(births["mass"]))
     region_t0 = enclosed[:, i0, m + 1] if region_gas_t0 is None else np.asarray(region_gas_t0)
     region_r = np.full(n_b, np.nan) if region_radius is None else np.asarray(region_radius)
@@ -541,26 +774,69 @@ def fit_resamples(
             "SFE_region": np.where(region_t0 > 0, m_star / region_t0, np.nan),
         }
     draws = {name: np.asarray(draws[name], dtype=float) for name in PARAMETERS}
-    # tau_col = inf is a resample without contraction; the region radius is no fit
-    fits = [p for p in PARAMETERS if p not in ("tau_col", "region_radius")]
-    finite = np.column_stack([np.isfinite(draws[p]) for p in fits])
-    failed = ~np.all(finite, axis=1)
-    # why: the onset fit (no onset gas inside a retention radius: a resample of few
-    # coarse cells), else the two-phase fit (no snapshot after the peak, or f_cal
-    # F_ret,max >= 1), else another fit (the birth fits, M0)
-    onset = failed & ~np.isfinite(r_pl0)
-    two_phase = failed & ~onset & ~np.isfinite(draws["t_ge"])
+    onset = ~np.isfinite(r_pl0)
+    causes = {
+        "no_onset_gas_inside_a_radius": onset,
+        "M0_undefined": ~onset & ~(np.isfinite(m0) & (m0 > 0)),
+        "f_cal_F_ret_max_ge_1": two["peak_exceeds_plummer"],
+        "no_snapshot_after_peak": two["no_snapshot_after_peak"],
+        "t_ge_at_t0": two["peak_at_t0"],
+        "too_few_stars": few,
+        "no_velocity_dispersion": ~few & np.isfinite(r_star) & ~np.isfinite(sigma0),
+        "no_gas_in_the_region": ~(region_t0 > 0),
+        "region_not_drawn": np.full(n_b, region_radius is None),
+    }
+    # a resample fails where a fit is undefined (NaN), tau_col = inf (no contraction)
+    # and the region radius (no fit) aside; why: the onset fit (no onset gas inside a
+    # retention radius: a resample of few coarse cells), else the two-phase fit (no
+    # snapshot after the peak, or f_cal F_ret,max >= 1), else another fit (the birth
+    # fits, M0)
+    fits = [p for p in PARAMETERS if p != "region_radius"]
+    failed = np.any(np.column_stack([np.isnan(draws[p]) for p in fits]), axis=1)
+    two_phase = np.any(
+        np.column_stack([np.isnan(draws[p]) for p in ("t_ge", "F_ret_max", "t_exp", "R_pl_ge")]),
+        axis=1,
+    )
     reasons = {
-        "no_onset_gas_inside_a_radius": int(onset.sum()),
-        "two_phase_fit": int(two_phase.sum()),
+        "no_onset_gas_inside_a_radius": int((failed & onset).sum()),
+        "two_phase_fit": int((failed & ~onset & two_phase).sum()),
         "other": int((failed & ~onset & ~two_phase).sum()),
     }
     return BootstrapResult(
         draws=draws,
         gas={"R_pl": r_pl, "S": s, "M_pl": m0[:, None] * s},
         retention=f_ret,
-        settings={"n_failed": int(failed.sum()), "failed": reasons},
+        settings={
+            "n_failed": int(failed.sum()),
+            "failed": reasons,
+            "degenerate": degenerate_reasons(draws, causes),
+        },
+        point=None if point is None else {p: float(point[p]) for p in PARAMETERS if p in point},
     )
+
+
+def degenerate_reasons(draws, causes):
+    """Parameter -> {reason: number of resamples}, over the resamples whose value of the
+    parameter is not finite; each such resample counted under the first of the
+    parameter's reasons (:data:`DEGENERATE_REASONS`) that holds for it, else
+    ``"undefined"``. ``causes``: reason -> (B,) bool. Parameters without any are left out.
+    """
+    out = {}
+    for name, values in draws.items():
+        bad = ~np.isfinite(np.asarray(values, dtype=float))
+        if not bad.any():
+            continue
+        counts = {}
+        left = bad.copy()
+        for reason in _CAUSES.get(name, ()):
+            hit = left & causes[reason]
+            if hit.any():
+                counts[reason] = int(hit.sum())
+            left &= ~hit
+        if left.any():
+            counts["undefined"] = int(left.sum())
+        out[name] = counts
+    return out
 
 
 # --------------------------------------------------------------------- tables
@@ -594,21 +870,21 @@ def check_bootstrap_options(options):
     """ValueError naming the option when the bootstrap options of ``options`` are bad."""
     n = options.bootstrap
     if isinstance(n, bool) or int(n) != n or n < 0:
-        raise ValueError(f"bootstrap (--bootstrap) must be a whole number >= 0, got {n!r}")
+        raise ValueError(f"--bootstrap (bootstrap) must be a whole number >= 0, got {n!r}")
     if n == 1:
-        raise ValueError("bootstrap (--bootstrap) needs at least 2 resamples (or 0 for none)")
+        raise ValueError("--bootstrap (bootstrap) needs at least 2 resamples (or 0 for none)")
     seed = options.bootstrap_seed
     if isinstance(seed, bool) or int(seed) != seed or seed < 0:
         raise ValueError(
-            f"bootstrap_seed (--bootstrap-seed) must be a whole number >= 0, got {seed!r}"
+            f"--bootstrap-seed (bootstrap_seed) must be a whole number >= 0, got {seed!r}"
         )
     block = options.bootstrap_block
     if block is not None and (isinstance(block, bool) or int(block) != block or block < 0):
         raise ValueError(
-            f"bootstrap_block (--bootstrap-block) must be a whole number >= 0, got {block!r}"
+            f"--bootstrap-block (bootstrap_block) must be a whole number >= 0, got {block!r}"
         )
     if options.gas_resampling not in GAS_RESAMPLING:
         raise ValueError(
-            f"gas_resampling (--gas-resampling) must be one of {', '.join(GAS_RESAMPLING)}, "
+            f"--gas-resampling (gas_resampling) must be one of {', '.join(GAS_RESAMPLING)}, "
             f"got {options.gas_resampling!r}"
         )
