@@ -26,6 +26,7 @@ where its ID appears (:class:`BirthCollector`). From all records:
 Units: pc, Msun, km/s, Myr.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,7 @@ from scipy.optimize import brentq, minimize_scalar
 
 from . import plummer
 from .constants import G_PC_KMS2_PER_MSUN, MYR_PER_PC_PER_KMS
+from .quality import FEW_STARS, Quality
 
 __all__ = [
     "R_PL0_OVER_R_CL",
@@ -44,6 +46,8 @@ __all__ = [
     "fit_dispersion_profile",
     "free_fall_time",
     "birth_parameters",
+    "plummer_ks_distance",
+    "dispersion_profile_rms",
 ]
 
 #: R_pl0 / R_cl of docs/method.md section 2.4: a Plummer with the half-mass radius of the uniform
@@ -70,8 +74,21 @@ class BirthRecords:
     t_first : (n,) float
         Time of the first snapshot holding the star, Myr (same clock).
     mass : (n,) float, Msun
+        The gravitating mass (GIZMO sinks: star + accretion reservoir).
     position : (n, 3) float, pc, relative to the analysis centre
     velocity : (n, 3) float, km/s
+    protostellar_mass : (n,) float, Msun, or None
+        The star's own mass where the format keeps it apart (GIZMO's ``BH_Mass``);
+        NaN (or None) where it does not.
+    status : (n,) str or None
+        "present" (in the last snapshot), "merged" (disappeared into another star:
+        ``merged_into``) or "lost" (disappeared, no star took its mass: it left the
+        domain); None: all present.
+    merged_into : (n,) int64 or None
+        ID of the star a merged star went into, -1 otherwise.
+    t_gone : (n,) float or None
+        Time of the first snapshot without the star (same clock as t_birth), NaN while
+        it is present.
     """
 
     id: np.ndarray
@@ -80,10 +97,59 @@ class BirthRecords:
     mass: np.ndarray
     position: np.ndarray
     velocity: np.ndarray
+    protostellar_mass: np.ndarray | None = None
+    status: np.ndarray | None = None
+    merged_into: np.ndarray | None = None
+    t_gone: np.ndarray | None = None
 
     @property
     def n(self):
         return len(self.id)
+
+    @property
+    def counted(self):
+        """(n,) bool: the records that are stars of their own (all but the merged ones,
+        whose mass lives on in the star they merged into)."""
+        if self.status is None:
+            return np.ones(self.n, dtype=bool)
+        return np.asarray(self.status) != "merged"
+
+    def select(self, keep):
+        """The records where ``keep`` (a boolean mask) is True."""
+        keep = np.asarray(keep, dtype=bool)
+
+        def take(a):
+            return None if a is None else np.asarray(a)[keep]
+
+        return BirthRecords(
+            id=self.id[keep],
+            t_birth=self.t_birth[keep],
+            t_first=self.t_first[keep],
+            mass=self.mass[keep],
+            position=self.position[keep],
+            velocity=self.velocity[keep],
+            protostellar_mass=take(self.protostellar_mass),
+            status=take(self.status),
+            merged_into=take(self.merged_into),
+            t_gone=take(self.t_gone),
+        )
+
+    def with_disappearances(self, disappearances, times):
+        """These records with ``status``, ``merged_into`` and ``t_gone`` set from
+        :func:`dcaf_extract.sink_history.find_mergers` (``times``: the snapshots' times,
+        the clock of ``t_birth``)."""
+        status = np.full(self.n, "present", dtype="<U7")
+        into = np.full(self.n, -1, dtype=np.int64)
+        gone = np.full(self.n, np.nan)
+        row = {int(s): j for j, s in enumerate(self.id)}
+        for d in disappearances:
+            j = row.get(int(d.id))
+            if j is None or np.isfinite(gone[j]):
+                continue  # the first disappearance of an ID counts
+            status[j] = "merged" if d.merged_into >= 0 else "lost"
+            into[j] = d.merged_into
+            gone[j] = times[d.snapshot]
+        return dataclasses.replace(self, status=status, merged_into=into, t_gone=gone)
 
 
 class BirthCollector:
@@ -105,7 +171,9 @@ class BirthCollector:
         self._order = []
         self._last_time = -np.inf
 
-    def add(self, time, ids, position, velocity, mass, formation_time=None):
+    def add(
+        self, time, ids, position, velocity, mass, formation_time=None, protostellar_mass=None
+    ):
         """Add one snapshot's stars (time in Myr; position relative to the centre, pc)."""
         if time < self._last_time:
             raise ValueError(
@@ -118,6 +186,11 @@ class BirthCollector:
             if formation_time is None
             else np.asarray(formation_time, dtype=float)
         )
+        own = (
+            np.full(len(ids), np.nan)
+            if protostellar_mass is None
+            else np.asarray(protostellar_mass, dtype=float)
+        )
         for j, sid in enumerate(ids.tolist()):
             row = self._rows.get(sid)
             if row is None:
@@ -128,10 +201,12 @@ class BirthCollector:
                     float(mass[j]),
                     position[j].copy(),
                     velocity[j].copy(),
+                    float(own[j]),
                 ]
                 self._order.append(sid)
             elif self.mass_from == "last":
                 row[2] = float(mass[j])
+                row[5] = float(own[j])
 
     def records(self):
         """The :class:`BirthRecords` so far."""
@@ -144,6 +219,7 @@ class BirthCollector:
             mass=np.array([r[2] for r in rows], dtype=float),
             position=np.array([r[3] for r in rows], dtype=float).reshape(n, 3),
             velocity=np.array([r[4] for r in rows], dtype=float).reshape(n, 3),
+            protostellar_mass=np.array([r[5] for r in rows], dtype=float),
         )
 
 
@@ -263,25 +339,55 @@ def birth_parameters(
     stars_per_bin=DEFAULT_STARS_PER_BIN,
     subtract_mean=True,
     G=G_PC_KMS2_PER_MSUN,
+    quality=None,
 ):
     """The birth-phase-space parameters of docs/method.md section 1.5 as a dict.
 
     Keys: R_pl_star (pc), sigma0 (km/s), kappa_sigma, eta_r, eta_sigma,
     M_star (Msun, the sum of the record masses), N_star, SFE (M_star / ``m0``, the
     gas Plummer mass at t0: docs/method.md section 1.5.1), SFE_region (M_star /
-    ``gas_mass_region_t0``), t_ff (Myr, from ``r_pl0`` and ``m0``).
+    ``gas_mass_region_t0``), t_ff (Myr, from ``r_pl0`` and ``m0``), and the fits'
+    quality: R_pl_star_ks (Kolmogorov-Smirnov distance of the birth radii from the
+    fitted Plummer), sigma_profile_rms (rms of log10 of the binned dispersions over
+    the fitted profile, dex).
+
+    Only the records that are stars of their own count (``records.counted``: a merged
+    sink's mass is in the star it merged into). A fit the stars cannot support (fewer
+    than 2 stars for R_pl_star, 3 with a velocity dispersion for sigma0 and
+    kappa_sigma) is NaN, flagged ``unconstrained`` in ``quality``
+    (:class:`dcaf_extract.quality.Quality`, when given); fits from fewer than
+    :data:`dcaf_extract.quality.FEW_STARS` stars are flagged ``few_stars``.
     """
-    r = np.linalg.norm(records.position, axis=1)
-    r_star = fit_plummer_radius(r)
-    sigma0, kappa = fit_dispersion_profile(
-        r,
-        records.velocity,
-        r_star,
-        method=method,
-        stars_per_bin=stars_per_bin,
-        subtract_mean=subtract_mean,
-    )
-    m_star = float(np.sum(records.mass))
+    quality = Quality() if quality is None else quality
+    rec = records.select(records.counted)
+    r = np.linalg.norm(rec.position, axis=1)
+    n = int(np.sum(r > 0))
+    r_star = sigma0 = kappa = np.nan
+    try:
+        r_star = fit_plummer_radius(r)
+    except ValueError as err:
+        quality.mark("R_pl_star", "unconstrained", str(err))
+    if np.isfinite(r_star):
+        try:
+            sigma0, kappa = fit_dispersion_profile(
+                r,
+                rec.velocity,
+                r_star,
+                method=method,
+                stars_per_bin=stars_per_bin,
+                subtract_mean=subtract_mean,
+            )
+        except ValueError as err:
+            for p in ("sigma0", "kappa_sigma"):
+                quality.mark(p, "unconstrained", str(err))
+    else:
+        for p in ("sigma0", "kappa_sigma"):
+            quality.mark(p, "unconstrained", "needs R_pl_star")
+    if 0 < n < FEW_STARS:
+        for p in ("R_pl_star", "sigma0", "kappa_sigma"):
+            if quality.flag(p) == "ok":
+                quality.mark(p, "few_stars", f"fitted to {n} stars (fewer than {FEW_STARS})")
+    m_star = float(np.sum(rec.mass))
     return {
         "R_pl_star": r_star,
         "sigma0": sigma0,
@@ -289,8 +395,45 @@ def birth_parameters(
         "eta_r": r_star / r_pl0,
         "eta_sigma": sigma0 / np.sqrt(G * m0 / r_pl0),
         "M_star": m_star,
-        "N_star": int(records.n),
+        "N_star": int(rec.n),
         "SFE": m_star / m0,
         "SFE_region": m_star / gas_mass_region_t0 if gas_mass_region_t0 > 0 else np.nan,
         "t_ff": free_fall_time(r_pl0, m0, G=G),
+        "R_pl_star_ks": plummer_ks_distance(r, r_star),
+        "sigma_profile_rms": dispersion_profile_rms(r, rec.velocity, r_star, sigma0, kappa),
     }
+
+
+def plummer_ks_distance(r, scale_radius):
+    """Kolmogorov-Smirnov distance between the radii ``r`` (pc) and a Plummer sphere of
+    ``scale_radius`` (pc): max |empirical CDF - r^3 / (r^2 + a^2)^(3/2)|; NaN when
+    undefined."""
+    r = np.sort(np.asarray(r, dtype=float))
+    if len(r) == 0 or not np.isfinite(scale_radius):
+        return np.nan
+    cdf = plummer.enclosed_fraction(r, scale_radius)
+    k = np.arange(1, len(r) + 1) / len(r)
+    return float(max(np.max(k - cdf), np.max(cdf - (k - 1.0 / len(r)))))
+
+
+def dispersion_profile_rms(r, velocity, scale_radius, sigma0, kappa_sigma, *, n_bins=5):
+    """rms (dex) of log10(binned 1-D dispersion / the fitted profile) in ``n_bins``
+    equal-count radial bins (the mean velocity removed); NaN with fewer than 2 stars a
+    bin or an unfitted profile."""
+    r = np.asarray(r, dtype=float)
+    v = np.asarray(velocity, dtype=float).reshape(-1, 3)
+    keep = r > 0
+    r, v = r[keep], v[keep]
+    if not (np.isfinite(sigma0) and np.isfinite(kappa_sigma)) or len(r) < 2 * n_bins:
+        return np.nan
+    v = v - v.mean(axis=0)
+    v2 = np.einsum("ij,ij->i", v, v)
+    bins = np.array_split(np.argsort(r), n_bins)
+    p = (2.0 - kappa_sigma) / 2.0
+    resid = []
+    for b in bins:
+        measured = np.sqrt(np.mean(v2[b]) / 3.0)
+        model = sigma0 * np.sqrt(np.mean((r[b] / scale_radius) ** (2 * p)))
+        if measured > 0 and model > 0:
+            resid.append(np.log10(measured / model))
+    return float(np.sqrt(np.mean(np.square(resid)))) if resid else np.nan

@@ -22,6 +22,7 @@ values (:mod:`dcaf_extract.planted`). Units: pc, Msun, km/s, Myr.
 """
 
 import functools
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +39,7 @@ from .bootstrap import (
 )
 from .constants import G_PC_KMS2_PER_MSUN
 from .gasfit import fit_global_mass, fit_onset_radius, fit_retention_snapshot, fit_two_phase
+from .quality import FitQualityWarning
 from .region import region_radius, stellar_mass_radius
 from .retention import DEFAULT_FRACTIONS, lagrangian_radii
 from .synthetic import (
@@ -293,7 +295,9 @@ def rough_series(
             roughness=roughness,
         )
         series = SnapshotSeries.open(tmp / "snapshots")
-        res = run_extraction(series, tmp / "extract")
+        with warnings.catch_warnings():  # a calibration series of many: its notes are noise
+            warnings.simplefilter("ignore", FitQualityWarning)
+            res = run_extraction(series, tmp / "extract")
         rec = tables.read_births(tmp / "extract")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

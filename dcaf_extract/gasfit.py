@@ -33,13 +33,14 @@ and t_exp by a bounded scalar minimisation of the post-peak retention residual
 over all shells. Units: pc, Msun, Myr.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import minimize_scalar
 
 from . import plummer
 from .gasmodel import DEFAULT_F_CAL, TwoPhaseGasModel
+from .quality import Quality
 
 __all__ = [
     "DEFAULT_ONSET_RESIDUAL",
@@ -279,17 +280,37 @@ class TwoPhaseFit:
 
     Attributes
     ----------
-    model : TwoPhaseGasModel
-        The fitted model (its t0 is the ``t0`` given to the fit).
+    model : TwoPhaseGasModel or None
+        The fitted model (its t0 is the ``t0`` given to the fit); its ``t_exp`` is
+        infinite where no snapshot follows the peak (the model then holds R_pl(t_ge)
+        after t_ge). None where no Plummer sphere of mass M0 holds f_cal F_ret,max
+        inside r_cal (R_pl(t_ge) undefined).
     peak_index : int
         Index of the snapshot at the retention peak (t_ge).
     t_exp_residual : float
-        Root-mean-square post-peak retention residual at the best t_exp.
+        Root-mean-square post-peak retention residual at the best t_exp (NaN without a
+        post-peak snapshot).
+    collapse_residual : float
+        Root-mean-square retention residual of the model up to t_ge (all shells; NaN
+        without a model).
+    parameters : dict
+        F_ret_max, t_ge, t_exp, tau_col, R_pl_ge as the benchmark reports them: NaN
+        where the data cannot give them.
+    quality : Quality
+        The flags and notes of those parameters (:mod:`dcaf_extract.quality`).
     """
 
-    model: TwoPhaseGasModel
+    model: TwoPhaseGasModel | None
     peak_index: int
     t_exp_residual: float
+    collapse_residual: float = np.nan
+    parameters: dict = field(default_factory=dict)
+    quality: Quality = field(default_factory=Quality)
+
+
+def _rms(resid):
+    resid = np.asarray(resid, dtype=float)
+    return float(np.sqrt(np.mean(resid**2))) if resid.size else np.nan
 
 
 def fit_two_phase(
@@ -306,6 +327,13 @@ def fit_two_phase(
     t_exp_range=DEFAULT_TEXP_RANGE,
 ):
     """Fit the two-phase gas model of docs/method.md section 1.4.
+
+    What the data cannot give is NaN and flagged, never an error (docs/method.md
+    section 1.9): without a snapshot after the retention peak t_exp is NaN and t_ge,
+    F_ret,max are lower limits; a peak at t0 is an upper limit on t_ge; where
+    f_cal F_ret,max >= 1 no Plummer sphere of mass M0 fits the peak and R_pl(t_ge),
+    tau_col and t_exp are NaN; a t_exp shorter than the snapshot spacing after the
+    peak is flagged ``unresolved``, one at the end of the search range ``bound``.
 
     Parameters
     ----------
@@ -328,10 +356,15 @@ def fit_two_phase(
     t_exp_range : (float, float)
         Search range of t_exp as factors of the post-peak time span.
 
+    Returns
+    -------
+    TwoPhaseFit
+
     Raises
     ------
     ValueError
-        If no snapshot follows the retention peak (t_exp is then undefined).
+        If the arrays do not have one row per snapshot or a time precedes ``t0``
+        (a caller's error, not the data's).
     """
     times = np.asarray(times, dtype=float)
     f_ret = np.atleast_2d(np.asarray(f_ret, dtype=float))
@@ -340,16 +373,54 @@ def fit_two_phase(
         raise ValueError("times, f_ret and calibration_retention must have one row per snapshot")
     if np.any(times < t0 - 1e-12):
         raise ValueError("fit_two_phase takes snapshots at or after t0 only")
-    i_peak = int(np.argmax(cal))
+    quality = Quality()
+    i_peak = int(np.nanargmax(np.where(np.isfinite(cal), cal, -np.inf)))
     t_ge = float(times[i_peak])
     # at t0 the retention is 1 by definition: a peak there means no contraction phase
     f_ret_max = 1.0 if t_ge <= t0 else float(max(cal[i_peak], 1.0))
     after = times > t_ge
-    if not np.any(after):
-        raise ValueError(
-            f"no snapshot after the retention peak at t = {t_ge} Myr: t_exp cannot be fitted"
+    params = {"F_ret_max": f_ret_max, "t_ge": t_ge, "t_exp": np.nan}
+    if t_ge <= t0 and np.any(after):
+        quality.mark(
+            "t_ge",
+            "bound",
+            "the calibration retention is highest at t0 (the first snapshot with a star): "
+            "no collapse phase is seen, and the peak may have come before t0",
         )
-    span = float(times[after][-1] - t_ge)
+    if not np.any(after):
+        where = "at the last snapshot" if len(times) > 1 else "at the only snapshot"
+        quality.mark(
+            "t_exp",
+            "unconstrained",
+            f"no snapshot after the retention peak (t = {t_ge - t0:.4g} Myr since t0, {where}): "
+            "gas expulsion is not seen",
+        )
+        if len(times) > 1:
+            for p in ("t_ge", "F_ret_max"):
+                quality.mark(
+                    p,
+                    "bound",
+                    "the calibration retention is still highest at the last snapshot: a "
+                    "lower limit (the peak comes later)",
+                )
+    if not 0.0 < f_cal * f_ret_max < 1.0:
+        quality.mark(
+            "R_pl_ge",
+            "unphysical",
+            f"F_ret_max = {f_ret_max:.4g} at f_cal = {f_cal:g}: more gas inside r_cal than a "
+            f"Plummer sphere of mass M0 = {m0:.4g} Msun can hold there (f_cal F_ret_max >= 1); "
+            "R_pl(t_ge), tau_col and t_exp are not fitted",
+        )
+        for p in ("tau_col", "t_exp"):
+            quality.mark(p, "unconstrained", "needs R_pl(t_ge), which the peak does not give")
+        params.update(tau_col=np.nan, R_pl_ge=np.nan)
+        return TwoPhaseFit(
+            model=None,
+            peak_index=i_peak,
+            t_exp_residual=np.nan,
+            parameters=params,
+            quality=quality,
+        )
 
     def make(t_exp):
         return TwoPhaseGasModel(
@@ -368,5 +439,40 @@ def fit_two_phase(
             resid = model_retention(make(t_exp), times[after], radii) - f_ret[after]
         return float(np.mean(resid**2))
 
-    t_exp = _minimise_log(cost, t_exp_range[0] * span, t_exp_range[1] * span)
-    return TwoPhaseFit(model=make(t_exp), peak_index=i_peak, t_exp_residual=np.sqrt(cost(t_exp)))
+    t_exp_residual = np.nan
+    if np.any(after):
+        span = float(times[after][-1] - t_ge)
+        lo, hi = t_exp_range[0] * span, t_exp_range[1] * span
+        t_exp = _minimise_log(cost, lo, hi)
+        t_exp_residual = np.sqrt(cost(t_exp))
+        params["t_exp"] = t_exp
+        spacing = float(np.median(np.diff(times[i_peak:])))
+        if t_exp >= hi * (1 - 1e-6):
+            quality.mark(
+                "t_exp",
+                "bound",
+                f"at the upper end of its search range ({hi:.4g} Myr): the retention hardly "
+                "falls after the peak, t_exp is longer than the series can measure",
+            )
+        elif t_exp < spacing:
+            quality.mark(
+                "t_exp",
+                "unresolved",
+                f"t_exp = {t_exp:.3g} Myr is shorter than the snapshot spacing after the peak "
+                f"({spacing:.3g} Myr): the expulsion is faster than the series resolves "
+                "(an upper limit)",
+            )
+        model = make(t_exp)
+    else:
+        model = make(np.inf)
+    up_to = ~after
+    collapse = _rms(model_retention(model, times[up_to], radii) - f_ret[up_to])
+    params.update(tau_col=model.tau_col, R_pl_ge=model.R_pl_ge)
+    return TwoPhaseFit(
+        model=model,
+        peak_index=i_peak,
+        t_exp_residual=float(t_exp_residual),
+        collapse_residual=collapse,
+        parameters=params,
+        quality=quality,
+    )

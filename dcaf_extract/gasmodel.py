@@ -74,7 +74,8 @@ class TwoPhaseGasModel:
     F_ret_max : float
         Peak retention at the calibration shell (>= 1).
     t_exp : float
-        e-folding time of R_pl after t_ge, Myr (> 0).
+        e-folding time of R_pl after t_ge, Myr (> 0; inf holds R_pl at R_pl(t_ge)
+        after t_ge: a series that ends before any expulsion).
     t0 : float
         Onset time, Myr (default 0).
     f_cal : float
@@ -93,10 +94,12 @@ class TwoPhaseGasModel:
     Mdot: float = 0.0
 
     def __post_init__(self):
-        for name in ("M0", "R_pl0", "t_exp"):
+        for name in ("M0", "R_pl0"):
             value = getattr(self, name)
             if not np.isfinite(value) or value <= 0:
                 raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        if not self.t_exp > 0:  # inf: no expansion phase (R_pl stays at R_pl(t_ge))
+            raise ValueError(f"t_exp must be positive (or inf), got {self.t_exp!r}")
         if not self.t_ge >= self.t0:
             raise ValueError(f"t_ge ({self.t_ge}) must not precede t0 ({self.t0})")
         if not self.F_ret_max >= 1.0:

@@ -15,6 +15,7 @@ A run is three steps, each a module of its own:
 """
 
 import functools
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -25,6 +26,7 @@ from .bootstrap import DEFAULT_SEED as DEFAULT_BOOTSTRAP_SEED
 from .bootstrap import check_bootstrap_options
 from .gasfit import DEFAULT_ONSET_RESIDUAL
 from .gasmodel import DEFAULT_F_CAL
+from .quality import FitQualityWarning
 from .region import (
     DEFAULT_CENTER,
     DEFAULT_REGION_FRACTION,
@@ -37,6 +39,8 @@ from .retention import DEFAULT_FRACTIONS
 from .series_fits import fit_series
 from .shells import DEFAULT_N_SHELLS
 from .snapshot_analysis import (
+    DEFAULT_AMBIENT_CONTRAST,
+    DEFAULT_FLOW_SHELL_WIDTH,
     analyse_gas,
     analyse_gas_arrays,
     cell_sizes,
@@ -45,7 +49,7 @@ from .snapshot_analysis import (
     star_records,
 )
 from .snapshot_passes import CACHE_DIR, DEFAULT_SPILL_LIMIT, drop_spills, run_passes
-from .table_assembly import preload_writers, write_tables
+from .table_assembly import gas_table_extra, preload_writers, write_tables
 from .workers import WorkerPool, single_thread_blas
 
 __all__ = [
@@ -118,6 +122,12 @@ class ExtractOptions:
     center_shrink, center_stop_fraction : float
         ``center="auto"``: the shrinking sphere's radius factor per step and the gas
         mass fraction it stops at (:func:`dcaf_extract.region.shrinking_sphere_center`).
+    flow_shell_width : float
+        Width of the shell about each retention radius in which the gas flow through the
+        sphere is measured, a fraction of the radius (docs/method.md section 1.2.2).
+    ambient_contrast : float
+        A retention radius lies in the ambient medium when the gas density falls by less
+        than this factor from it to 1.5 times its radius at t0 (docs/method.md section 1.9).
     """
 
     n_shells: int = DEFAULT_N_SHELLS
@@ -139,6 +149,8 @@ class ExtractOptions:
     gas_resampling: str = "auto"
     center_shrink: float = DEFAULT_SHRINK_FACTOR
     center_stop_fraction: float = DEFAULT_SHRINK_STOP
+    flow_shell_width: float = DEFAULT_FLOW_SHELL_WIDTH
+    ambient_contrast: float = DEFAULT_AMBIENT_CONTRAST
 
     def __post_init__(self):
         fr = tuple(float(f) for f in self.fractions)
@@ -160,6 +172,10 @@ class ExtractOptions:
         for name in ("center_shrink", "center_stop_fraction"):
             if not 0 < getattr(self, name) < 1:
                 raise ValueError(f"{name} must lie in (0, 1), got {getattr(self, name)!r}")
+        if not 0 < self.flow_shell_width <= 1:
+            raise ValueError(f"flow_shell_width must lie in (0, 1], got {self.flow_shell_width!r}")
+        if not self.ambient_contrast > 1:
+            raise ValueError(f"ambient_contrast must be > 1, got {self.ambient_contrast!r}")
         if not 0 < self.region_fraction <= 1:
             raise ValueError(f"region_fraction must lie in (0, 1], got {self.region_fraction!r}")
         check_bootstrap_options(self)
@@ -195,8 +211,11 @@ class ExtractionResult:
     gas_table : dict of arrays
     files : dict
         Name -> path of each written file.
-    model : TwoPhaseGasModel
-        Fitted on the clock "time since t0".
+    model : TwoPhaseGasModel or None
+        Fitted on the clock "time since t0" (None where the peak admits no Plummer
+        sphere: docs/method.md section 1.9).
+    quality : Quality
+        The flags and notes of the extraction (:mod:`dcaf_extract.quality`).
     reads : int
         Snapshot reads this run performed (0 on a fully cached rerun).
     extra : dict
@@ -212,6 +231,7 @@ class ExtractionResult:
     model: object
     reads: int = 0
     extra: dict = field(default_factory=dict)
+    quality: object = None
 
 
 def run_extraction(
@@ -304,6 +324,8 @@ def _run_extraction(series, outdir, *, options, progress, extra_meta, spill_limi
     except ValueError as err:  # a fit of the whole series: name the series
         raise ValueError(f"{_series_name(series)}: the series fit failed: {err}") from None
     files = write_tables(outdir, series, options, passes, fit, extra_meta=extra_meta)
+    for note in fit.quality.notes:  # one line each; every one is also in benchmark.ecsv
+        warnings.warn(FitQualityWarning(f"{_series_name(series)}: {note}"), stacklevel=2)
     drop_spills(cache_dir, passes.spill_keys)
 
     after, s, r_pl = fit.after, fit.s, fit.r_pl
@@ -312,6 +334,7 @@ def _run_extraction(series, outdir, *, options, progress, extra_meta, spill_limi
         "M_pl": fit.m0 * s[after],
         "R_pl": r_pl[after],
         "S": s[after],
+        **{k: v[after] for k, v in gas_table_extra(fit).items()},
     }
     onset = passes.onset
     return ExtractionResult(
@@ -320,6 +343,7 @@ def _run_extraction(series, outdir, *, options, progress, extra_meta, spill_limi
         files=files,
         model=fit.model,
         reads=passes.reads,
+        quality=fit.quality,
         extra={
             "radii": passes.radii,
             "r_cal": float(onset["r_cal"]),

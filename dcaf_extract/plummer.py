@@ -39,7 +39,7 @@ def density(r, mass, scale_radius):
 def enclosed_fraction(r, scale_radius):
     """g(r; a) = r^3 / (r^2 + a^2)^(3/2): the mass fraction inside ``r``."""
     r = np.asarray(r, dtype=float)
-    return (r / np.hypot(r, np.float64(scale_radius))) ** 3
+    return (r / np.hypot(r, np.asarray(scale_radius, dtype=float))) ** 3
 
 
 def enclosed_mass(r, mass, scale_radius):
@@ -50,7 +50,7 @@ def enclosed_mass(r, mass, scale_radius):
 def potential(r, mass, scale_radius, *, G=G_PC_KMS2_PER_MSUN):
     """Potential in (km/s)^2: -G M / sqrt(r^2 + a^2)."""
     r = np.asarray(r, dtype=float)
-    return -G * mass / np.hypot(r, np.float64(scale_radius))
+    return -G * mass / np.hypot(r, np.asarray(scale_radius, dtype=float))
 
 
 def gravity(positions, mass, scale_radius, *, G=G_PC_KMS2_PER_MSUN):
@@ -71,7 +71,7 @@ def lagrangian_radius(fraction, scale_radius):
 def velocity_dispersion_1d(r, mass, scale_radius, *, G=G_PC_KMS2_PER_MSUN):
     """Isotropic 1-D dispersion (km/s) of a self-consistent Plummer sphere at ``r``."""
     r = np.asarray(r, dtype=float)
-    return np.sqrt(G * mass / (6.0 * np.hypot(r, np.float64(scale_radius))))
+    return np.sqrt(G * mass / (6.0 * np.hypot(r, np.asarray(scale_radius, dtype=float))))
 
 
 def sample_positions(n, scale_radius, rng, *, r_max_fraction=0.999):

@@ -33,6 +33,7 @@ __all__ = [
     "interval_names",
     "BOOTSTRAP",
     "BOOTSTRAP_GAS",
+    "BOOTSTRAP_SUMMARY",
 ]
 
 #: description given to a column this module does not know (the doc test fails on it)
@@ -121,6 +122,49 @@ BENCHMARK = columns(
     ),
     ("t_exp_residual", "", "rms post-peak retention residual of the model at the fitted t_exp"),
     ("SFE_region", "", "M_star / M_gas_region_t0, the efficiency within the analysis region"),
+    (
+        "collapse_residual",
+        "",
+        "rms retention residual of the two-phase model up to t_ge, all shells",
+    ),
+    (
+        "R_pl_star_ks",
+        "",
+        "Kolmogorov-Smirnov distance of the birth radii from the fitted Plummer (R_pl_star)",
+    ),
+    (
+        "sigma_profile_rms",
+        "",
+        "rms of log10 (binned birth dispersion / fitted profile) in 5 radial bins, dex",
+    ),
+    ("N_merged", "", "stars that merged into others (births.ecsv status 'merged'; not counted)"),
+    (
+        "phases",
+        None,
+        "the phases the data show: collapse, expulsion, accretion joined by '+', or none",
+    ),
+    (
+        "accreted_share",
+        "",
+        "share of the post-peak gas loss inside r_cal that the stars gained (NaN: no loss)",
+    ),
+    (
+        "outflow_share",
+        "",
+        "share of the post-peak gas loss inside r_cal that flowed out through the sphere "
+        "(from the gas velocities)",
+    ),
+    (
+        "budget_residual",
+        "",
+        "share of the post-peak gas loss inside r_cal that neither the outflow nor the stars' "
+        "gain accounts for",
+    ),
+    (
+        "notes",
+        None,
+        "why each flag is set, and what else the series shows ('|'-separated; docs/method.md 1.9)",
+    ),
 )
 
 GAS_TABLE = columns(
@@ -128,6 +172,32 @@ GAS_TABLE = columns(
     ("M_pl", "solMass", "gas Plummer mass of the snapshot's fit, M0 S"),
     ("R_pl", "pc", "gas Plummer scale radius of the snapshot's fit"),
     ("S", "", "mass scale of the snapshot's fit: M_pl / M0 (1 at t0)"),
+    ("fit_rms", "", "rms over the shells of the fit's retention minus the measured one"),
+    (
+        "fit_flag",
+        None,
+        "ok, unconstrained (no gas in the shells), unphysical (M_pl above all the gas) or "
+        "unresolved (R_pl beyond the shells)",
+    ),
+    ("M_gas_total", "solMass", "all the gas in the snapshot"),
+    ("M_star_total", "solMass", "all the stars in the snapshot (gravitating masses)"),
+    ("M_gas_cal", "solMass", "gas inside the calibration radius r_cal"),
+    ("M_star_cal", "solMass", "stellar mass inside r_cal"),
+    (
+        "dM_star_cal",
+        "solMass",
+        "stellar mass gained inside r_cal since the previous snapshot (mergers taken out)",
+    ),
+    (
+        "dM_flow_cal",
+        "solMass",
+        "net gas inflow through the sphere r_cal since the previous snapshot",
+    ),
+    (
+        "dM_other_cal",
+        "solMass",
+        "change of M_gas_cal that neither dM_flow_cal nor dM_star_cal accounts for",
+    ),
 )
 
 RETENTION = columns(
@@ -137,6 +207,25 @@ RETENTION = columns(
     ("F_ret", "", "gas mass inside r at t over that at t0, measured"),
     ("F_ret_fit", "", "F_ret reconstructed from the snapshot's Plummer fit (M_pl, R_pl)"),
     ("F_ret_model", "", "F_ret of the fitted two-phase gas model"),
+    ("M_gas", "solMass", "gas mass inside r"),
+    ("M_star", "solMass", "stellar mass inside r (gravitating masses)"),
+    ("dM_gas", "solMass", "change of M_gas since the previous snapshot"),
+    (
+        "dM_star",
+        "solMass",
+        "stellar mass gained inside r since the previous snapshot (mergers taken out)",
+    ),
+    (
+        "Mdot_flow",
+        "solMass / Myr",
+        "net gas inflow rate through the sphere r (positive inward; NaN without velocities)",
+    ),
+    (
+        "dM_flow",
+        "solMass",
+        "net gas inflow through the sphere r since the previous snapshot (trapezoid)",
+    ),
+    ("dM_other", "solMass", "dM_gas - (dM_flow - dM_star): what the budget leaves unexplained"),
 )
 
 BIRTHS = columns(
@@ -147,7 +236,24 @@ BIRTHS = columns(
         f"birth time, {SINCE_T0}: the recorded formation time, else t_first",
     ),
     ("t_first", "Myr", f"time of the first snapshot holding the star, {SINCE_T0}"),
-    ("mass", "solMass", "stellar mass (in the last snapshot holding the star, by default)"),
+    (
+        "mass",
+        "solMass",
+        "gravitating mass (in the last snapshot holding the star, by default; GIZMO sinks: "
+        "Masses, star + accretion reservoir)",
+    ),
+    (
+        "mass_protostellar",
+        "solMass",
+        "the star's own mass where the code keeps it apart (GIZMO: BH_Mass), else NaN",
+    ),
+    (
+        "status",
+        None,
+        "present (in the last snapshot), merged (into merged_into) or lost (left the domain)",
+    ),
+    ("merged_into", "", "ID of the star this one merged into; -1 if it did not merge"),
+    ("t_gone", "Myr", f"first snapshot without the star, {SINCE_T0}; NaN while present"),
     ("x", "pc", "position at first appearance, relative to that snapshot's analysis centre"),
     ("y", "pc", "position at first appearance, relative to that snapshot's analysis centre"),
     ("z", "pc", "position at first appearance, relative to that snapshot's analysis centre"),
@@ -274,6 +380,43 @@ BOOTSTRAP_GAS = columns(
     ("R_pl", "pc", "gas Plummer scale radius of the snapshot's fit in this resample"),
     ("S", "", "mass scale of the snapshot's fit in this resample"),
 )
+#: bootstrap_summary.ecsv: one row per parameter with an interval, how its resamples
+#: stand about the point estimate (docs/method.md section 1.7.7); the values of each row
+#: are in its parameter's benchmark.ecsv unit, which ``unit`` names
+_IN_UNIT = "in the row's unit"
+BOOTSTRAP_SUMMARY = columns(
+    ("parameter", None, "the benchmark.ecsv parameter of this row"),
+    ("unit", None, "unit of the parameter, of point, lo, median, hi, bias (blank: dimensionless)"),
+    ("point", "", f"the point estimate, benchmark.ecsv's value ({_IN_UNIT}; NaN: undefined)"),
+    ("lo", "", f"16th percentile of the finite resamples ({_IN_UNIT}; NaN: no interval)"),
+    ("median", "", f"median of the finite resamples ({_IN_UNIT})"),
+    ("hi", "", f"84th percentile of the finite resamples ({_IN_UNIT}; NaN: no interval)"),
+    ("bias", "", f"median - point ({_IN_UNIT})"),
+    (
+        "biased",
+        "",
+        "1 if point lies outside [lo, hi] or abs(bias) > (hi - lo) / 4, half the half-width",
+    ),
+    ("n_finite", "", "number of resamples with a finite value (the interval is theirs)"),
+    ("n_degenerate", "", "number of resamples without a finite value (NaN, or infinite)"),
+    ("degenerate_reason", None, "the most common reason of the degenerate resamples"),
+    ("interval_method", None, "how lo and hi were found, or why there is no interval"),
+)
+
+
+# -- what the data support of each benchmark parameter (docs/method.md section 1.9)
+def _flag_columns():
+    from .quality import FLAGGED_PARAMETERS, FLAGS, flag_column
+
+    return columns(
+        *[
+            (flag_column(p), None, f"what the data support of {p}: {', '.join(FLAGS)}")
+            for p in FLAGGED_PARAMETERS
+        ]
+    )
+
+
+BENCHMARK.update(_flag_columns())
 
 #: file name -> its columns (the ECSV tables of ``dcaf-extract run``)
 TABLES = {
@@ -283,4 +426,5 @@ TABLES = {
     "births.ecsv": BIRTHS,
     "bootstrap.ecsv": BOOTSTRAP,
     "bootstrap_gas.ecsv": BOOTSTRAP_GAS,
+    "bootstrap_summary.ecsv": BOOTSTRAP_SUMMARY,
 }

@@ -21,7 +21,7 @@ import numpy as np
 
 from . import formats
 from .bootstrap import N_SECTORS, octant_index
-from .constants import G_PC_KMS2_PER_MSUN
+from .constants import G_PC_KMS2_PER_MSUN, MYR_PER_PC_PER_KMS
 from .gasfit import fit_onset_radius, fit_retention_snapshot
 from .radial_bins import RadialBins, spread_enclosed
 from .region import DEFAULT_REGION_FRACTION, stellar_mass_radius
@@ -36,6 +36,13 @@ __all__ = [
     "gas_fields_needed",
     "onset_from_arrays",
     "star_records",
+    "sphere_velocity",
+    "density_contrast",
+    "in_ambient",
+    "ambient_radius",
+    "DEFAULT_AMBIENT_CONTRAST",
+    "inflow_rates",
+    "DEFAULT_FLOW_SHELL_WIDTH",
 ]
 
 
@@ -43,18 +50,27 @@ def star_records(snapshot, center, *, region_fraction=DEFAULT_REGION_FRACTION):
     """Star arrays of one snapshot about ``center`` and its stellar mass radius.
 
     Returns a dict: ``time`` (Myr, simulation clock), ``id``, ``position`` (n, 3)
-    pc relative to ``center``, ``velocity``, ``mass``, ``formation_time``
+    pc relative to ``center``, ``velocity``, ``mass`` (the gravitating mass),
+    ``protostellar_mass`` (NaN where the format keeps none apart), ``formation_time``
     (simulation clock, NaN where unknown), ``r_region`` (the radius holding
     ``region_fraction`` of the stellar mass, NaN without stars).
     """
     s = snapshot.stars
     pos = np.asarray(s.position, dtype=float).reshape(-1, 3) - center[None, :]
+    own = s.protostellar_mass
     return {
         "time": np.float64(snapshot.time),
         "id": np.asarray(s.id, dtype=np.int64),
         "position": pos,
         "velocity": np.asarray(s.velocity, dtype=float).reshape(-1, 3),
         "mass": np.asarray(s.mass, dtype=float),
+        "protostellar_mass": np.full(s.n, np.nan) if own is None else np.asarray(own, float),
+        # the mass budget of the series counts the sinks of codes that keep them apart
+        # (TORCH), and skips what a synthetic writer prescribes (docs/method.md 1.5.3)
+        "sink_mass": np.float64(0.0 if snapshot.sinks is None else np.sum(snapshot.sinks.mass)),
+        "prescribed": np.bool_(
+            isinstance(snapshot.meta, dict) and snapshot.meta.get("prescribed", False)
+        ),
         "formation_time": np.asarray(s.formation_time, dtype=float),
         "r_region": np.float64(
             stellar_mass_radius(pos, s.mass, np.zeros(3), fraction=region_fraction)
@@ -76,36 +92,79 @@ def cell_sizes(snapshot, mode="auto"):
 
 
 def gas_fields_needed(cell_mass, code=None):
-    """Optional gas fields the analysis uses: the potential, and the cell sizes when
-    masses are spread over cells (``cell_mass``; "auto" spreads unless the format of
-    ``code`` declares its gas particles: :func:`dcaf_extract.formats.gas_elements`)."""
+    """Optional gas fields the analysis uses: the potential, the velocities (the gas
+    flow through the retention spheres, docs/method.md section 1.2.2), and the cell
+    sizes when masses are spread over cells (``cell_mass``; "auto" spreads unless the
+    format of ``code`` declares its gas particles:
+    :func:`dcaf_extract.formats.gas_elements`)."""
     spread = cell_mass == "spread" or (
         cell_mass == "auto" and formats.gas_elements(code) != "particles"
     )
-    return ("potential", "smoothing_length") if spread else ("potential",)
+    return ("potential", "velocity", "smoothing_length") if spread else ("potential", "velocity")
 
 
-def gas_arrays(snapshot, center, *, cell_mass="auto"):
+def sphere_velocity(r, mass, velocity):
+    """The velocity (km/s) the retention spheres move with when the centre is found in
+    every snapshot: the mass-weighted mean velocity of the gas elements nearer the
+    centre than the median element (the cloud's bulk, which the centre follows)."""
+    inner = r <= np.median(r)
+    w = mass[inner]
+    return np.einsum("i,ij->j", w, velocity[inner]) / w.sum()
+
+
+def gas_arrays(snapshot, center, *, cell_mass="auto", center_moves=True):
     """The gas arrays the per-snapshot work needs, as a dict of numpy arrays.
 
     Keys: ``time`` (Myr), ``r`` (pc about ``center``), ``octant`` (0..7 about ``center``:
     :func:`dcaf_extract.bootstrap.octant_index`), ``mass`` (Msun), ``density``
-    (Msun/pc^3), and where present ``potential`` ((km/s)^2) and ``cell_size`` (pc, only
-    when masses are spread over cells: :func:`cell_sizes`).
+    (Msun/pc^3), and where present ``potential`` ((km/s)^2), ``radial_velocity`` (km/s,
+    outward, relative to the spheres about ``center``: :func:`sphere_velocity` where the
+    centre moves with the cloud, ``center_moves``, else the simulation frame) and
+    ``cell_size`` (pc, only when masses are spread over cells: :func:`cell_sizes`).
     """
     gas = snapshot.gas
+    r = radii_about(gas.position, center)
     out = {
         "time": np.float64(snapshot.time),
-        "r": radii_about(gas.position, center),
+        "r": r,
         "octant": octant_index(gas.position, center),  # for the bootstrap's clumpiness
         "mass": np.asarray(gas.mass, dtype=float),
         "density": np.asarray(gas.density, dtype=float),
     }
     if gas.potential is not None:
         out["potential"] = np.asarray(gas.potential, dtype=float)
+    if gas.velocity is not None and gas.n:
+        v = np.asarray(gas.velocity, dtype=float)
+        if center_moves:
+            v = v - sphere_velocity(r, out["mass"], v)[None, :]
+        x = np.asarray(gas.position, dtype=float) - np.asarray(center, dtype=float)[None, :]
+        vr = np.einsum("ij,ij->i", x, v)
+        out["radial_velocity"] = np.divide(vr, r, out=np.zeros_like(vr), where=r > 0)
     h = cell_sizes(snapshot, cell_mass)
     if h is not None:
         out["cell_size"] = h
+    return out
+
+
+#: Full width of the shell about each retention radius in which the gas flow through
+#: the sphere is measured, as a fraction of the radius (docs/method.md section 1.2.2).
+DEFAULT_FLOW_SHELL_WIDTH = 0.2
+
+
+def inflow_rates(r, mass, radial_velocity, radii, *, width=DEFAULT_FLOW_SHELL_WIDTH):
+    """Net gas inflow through spheres of ``radii`` (Msun/Myr; positive inward).
+
+    The flux of mass through a sphere of radius R is the surface integral of rho v_r,
+    measured as sum(m_j v_r,j) / (width R) over the elements within width R / 2 of R
+    (a shell average of the flux density; exact for a steady flow through the shell).
+    """
+    radii = np.asarray(radii, dtype=float)
+    out = np.empty(len(radii))
+    mv = mass * radial_velocity
+    for k, big_r in enumerate(radii):
+        half = 0.5 * width * big_r
+        sel = np.abs(r - big_r) < half
+        out[k] = -np.sum(mv[sel]) / (width * big_r) / MYR_PER_PC_PER_KMS
     return out
 
 
@@ -174,6 +233,7 @@ def analyse_gas_arrays(
     enclosed_t0=None,
     total_radius=None,
     region_curve=None,
+    flow_shell_width=DEFAULT_FLOW_SHELL_WIDTH,
     G=G_PC_KMS2_PER_MSUN,
 ):
     """Per-snapshot gas work (docs/method.md sections 1.1-1.3) on the arrays of :func:`gas_arrays`.
@@ -198,6 +258,8 @@ def analyse_gas_arrays(
         More radii (pc) about the region radius inside which the gas is also counted
         (``region_curve_radii``, ``region_curve_mass``), for the bootstrap's redrawn
         region (the onset snapshot: :data:`dcaf_extract.bootstrap.REGION_CURVE_FACTORS`).
+    flow_shell_width : float
+        Width of the shells of :func:`inflow_rates`, a fraction of each radius.
 
     Returns
     -------
@@ -231,6 +293,14 @@ def analyse_gas_arrays(
         "gas_mass_total": np.float64(mass.sum()),
         **bins,
     }
+    # net inflow through the retention spheres and the calibration sphere (NaN without
+    # gas velocities): the flow term of the gas budget (docs/method.md section 1.2.2)
+    if "radial_velocity" in arrays:
+        out["inflow_rate"] = inflow_rates(
+            r, mass, arrays["radial_velocity"], points[: m + 1], width=flow_shell_width
+        )
+    else:
+        out["inflow_rate"] = np.full(m + 1, np.nan)
     if region_curve is not None:
         rc = np.asarray(region_curve, dtype=float)
         out["region_curve_radii"] = rc
@@ -284,9 +354,66 @@ def analyse_gas_arrays(
     return out
 
 
+#: A radius R lies in the ambient medium around the cloud when the gas density falls by
+#: less than this factor from R to :data:`AMBIENT_OUTER` R (docs/method.md section 1.9):
+#: slower than r^-1 (1.5 for r^-1, 2.25 for r^-2, 7.6 in a Plummer sphere's outskirts)...
+DEFAULT_AMBIENT_CONTRAST = 1.5
+#: The outer radius of the contrast, a factor of R (1.5: inside the box for the outer
+#: retention radii of a cloud that fills a third of it).
+AMBIENT_OUTER = 1.5
+#: ... and is below the cloud's own density (the median inside the calibration radius)
+#: by at least this factor (inside a uniform cloud the density does not fall either).
+AMBIENT_DEPTH = 10.0
+#: Fewest gas elements in a shell for its density to be compared.
+_MIN_SHELL_ELEMENTS = 10
+
+
+def density_contrast(r, density, radii, *, width=0.2, outer=AMBIENT_OUTER):
+    """rho(R) / rho(outer R) for each of ``radii``: the median local density of the gas
+    elements within width R / 2 of R over that of those within width outer R / 2 of
+    outer R (NaN where either shell holds fewer than 10 elements). Near 1 in a medium of
+    constant density; outer^n for rho ~ r^-n."""
+    out = np.full(len(radii), np.nan)
+    for k, big_r in enumerate(np.asarray(radii, dtype=float)):
+        inner = density[np.abs(r - big_r) < 0.5 * width * big_r]
+        outer_shell = density[np.abs(r - outer * big_r) < 0.5 * width * outer * big_r]
+        if min(len(inner), len(outer_shell)) >= _MIN_SHELL_ELEMENTS:
+            out[k] = np.median(inner) / np.median(outer_shell)
+    return out
+
+
+def in_ambient(r, density, radii, cloud_density, *, contrast=DEFAULT_AMBIENT_CONTRAST):
+    """(m,) bool: which ``radii`` lie in the ambient medium about the cloud: the density
+    there falls by less than ``contrast`` out to :data:`AMBIENT_OUTER` times the radius
+    (:func:`density_contrast`) and lies :data:`AMBIENT_DEPTH` times or more below
+    ``cloud_density`` (Msun/pc^3)."""
+    radii = np.asarray(radii, dtype=float)
+    c = density_contrast(r, density, radii)
+    level = np.full(len(radii), np.nan)
+    for k, big_r in enumerate(radii):
+        shell = density[np.abs(r - big_r) < 0.1 * big_r]
+        if len(shell) >= _MIN_SHELL_ELEMENTS:
+            level[k] = np.median(shell)
+    return (c < contrast) & (level * AMBIENT_DEPTH < cloud_density)
+
+
+def ambient_radius(r, density, start, cloud_density, *, contrast=DEFAULT_AMBIENT_CONTRAST, n=48):
+    """The smallest radius >= ``start`` (pc) in the ambient medium (:func:`in_ambient`):
+    where the cloud's own profile ends; NaN when the gas has no ambient medium."""
+    r_max = float(np.max(r)) / AMBIENT_OUTER
+    if not r_max > start > 0:
+        return np.nan
+    grid = np.geomspace(start, r_max, n)
+    hit = np.flatnonzero(in_ambient(r, density, grid, cloud_density, contrast=contrast))
+    return float(grid[hit[0]]) if len(hit) else np.nan
+
+
 def onset_from_arrays(arrays, options, path):
-    """Retention radii, calibration radius and R_pl0 from the onset gas arrays."""
+    """Retention radii, calibration radius and R_pl0 from the onset gas arrays, and
+    where the retention radii lie against the ambient medium (``density_contrast`` at
+    each radius, ``ambient_radius``: :func:`density_contrast`, :func:`ambient_radius`)."""
     r, m, h = arrays["r"], arrays["mass"], arrays.get("cell_size")
+    r_all, density_all = r, arrays["density"]
     if options.total_radius is not None:
         keep = r <= options.total_radius
         r, m = r[keep], m[keep]
@@ -302,6 +429,8 @@ def onset_from_arrays(arrays, options, path):
     else:
         enclosed0 = spread_enclosed(r, m, h, radii)
     r_pl0, amp = fit_onset_radius(radii, enclosed0, onset_residual=options.onset_residual)
+    cloud = float(np.median(density_all[r_all <= r_cal])) if np.any(r_all <= r_cal) else np.nan
+    ambient = in_ambient(r_all, density_all, radii, cloud, contrast=options.ambient_contrast)
     return {
         "radii": radii,
         "r_cal": np.float64(r_cal),
@@ -309,4 +438,10 @@ def onset_from_arrays(arrays, options, path):
         "R_pl0": np.float64(r_pl0),
         "amplitude": np.float64(amp),
         "total_mass": np.float64(m.sum()),
+        "in_ambient": ambient,
+        "ambient_radius": np.float64(
+            ambient_radius(
+                r_all, density_all, float(r_cal), cloud, contrast=options.ambient_contrast
+            )
+        ),
     }

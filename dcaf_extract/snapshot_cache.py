@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 #: Cache sub-directory of the output directory.
 CACHE_DIR = ".cache"
 #: Bump when a cached result's content changes meaning.
-_CACHE_VERSION = 5
+_CACHE_VERSION = 6
 
 
 def _snapshot_files(series, i):

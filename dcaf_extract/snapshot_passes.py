@@ -10,8 +10,8 @@ interrupted run resumes and gives identical tables):
    gas positions and masses when the centre is found on the gas
    (``center="auto"``, the default); the later passes take the centres it found.
    A series without these reads is read whole, and the few gas arrays the later
-   passes need (radius, mass, density, potential, cell size: 40 bytes per
-   element) are "spilled" into the cache, up to ``spill_limit`` bytes per
+   passes need (radius, mass, density, potential, radial velocity, cell size: 48
+   bytes per element) are "spilled" into the cache, up to ``spill_limit`` bytes per
    snapshot, so that no snapshot is read twice. The spills are deleted once the
    tables are written (:func:`drop_spills`).
 2. **Onset**: the t0 snapshot fixes the retention radii r_i (fractions of its
@@ -79,8 +79,9 @@ log = logging.getLogger(__name__)
 #: Default largest gas snapshot (bytes of spilled arrays) the region pass keeps on disk
 #: for the gas pass, so that pass need not read the snapshot again.
 DEFAULT_SPILL_LIMIT = 128 * 2**20
-#: Bytes per spilled gas element (r, mass, density, potential, cell size; float64; octant).
-_SPILL_BYTES_PER_ELEMENT = 41
+#: Bytes per spilled gas element (r, mass, density, potential, radial velocity, cell size;
+#: float64; octant).
+_SPILL_BYTES_PER_ELEMENT = 49
 
 
 @dataclass
@@ -113,6 +114,8 @@ class PassResults:
         Snapshot reads the passes performed (0 on a fully cached rerun).
     spill_keys : list of str
         Cache keys of the region pass's spilled gas arrays.
+    paths : list or None
+        The snapshots' paths (for messages about one of them).
     """
 
     times: np.ndarray
@@ -129,6 +132,7 @@ class PassResults:
     center_info: dict
     reads: int
     spill_keys: list
+    paths: list | None = None
 
     @property
     def t0(self):
@@ -186,7 +190,7 @@ def _stars_task(series, i, cache_dir, key, center, region_fraction, spill):
     cached = load_result(cache_dir, key)
     if cached is not None:
         return cached, 0
-    spill_key, cell_mass, limit = spill
+    spill_key, cell_mass, limit, center_moves = spill
     snap, full = _read_stars(series, i, center, cell_mass)
     check_snapshot(snap)
     gas_datasets = dataset_names(snap, _GAS_DATASETS)
@@ -197,7 +201,7 @@ def _stars_task(series, i, cache_dir, key, center, region_fraction, spill):
     res["center"] = c
     res["domain_center"] = np.asarray(snap.center, dtype=float)
     if full and spill_key is not None and snap.gas.n * _SPILL_BYTES_PER_ELEMENT <= limit:
-        arrays = gas_arrays(snap, c, cell_mass=cell_mass)
+        arrays = gas_arrays(snap, c, cell_mass=cell_mass, center_moves=center_moves)
         arrays["datasets"] = np.str_(gas_datasets)  # for the gas pass's messages
         save_result(cache_dir, spill_key, arrays)
     save_result(cache_dir, key, res)
@@ -226,13 +230,15 @@ def _gas_task(series, i, cache_dir, key, center, context, snapshot=None, spill=N
         datasets = dataset_names(snap, _GAS_DATASETS)
         with naming(series.paths[i], datasets):
             c = center(snap)
-            arrays = gas_arrays(snap, c, cell_mass=context["cell_mass"])
+            arrays = gas_arrays(
+                snap, c, cell_mass=context["cell_mass"], center_moves=context["center_moves"]
+            )
             stars = star_records(snap, c)
         stars["center"] = c
         stars["domain_center"] = np.asarray(snap.center, dtype=float)
         # the positions (24 bytes an element) are not needed past the radii
         del snap, snapshot
-    ctx = {k: v for k, v in context.items() if k != "cell_mass"}
+    ctx = {k: v for k, v in context.items() if k not in ("cell_mass", "center_moves")}
     with naming(series.paths[i], datasets):
         res = _prefixed(analyse_gas_arrays(arrays, **ctx), "gas_")
     own = ("center", "domain_center", "r_region")
@@ -356,7 +362,12 @@ def _onset_pass(series, i0, cache_dir, key, spill_key, options, center_of):
     arrays0 = None if spill_key is None else load_result(cache_dir, spill_key)
     if arrays0 is None:
         snap0 = _read_gas(series, i0, options.cell_mass)
-        arrays0 = gas_arrays(snap0, center_of(snap0), cell_mass=options.cell_mass)
+        arrays0 = gas_arrays(
+            snap0,
+            center_of(snap0),
+            cell_mass=options.cell_mass,
+            center_moves=options.center == "auto",
+        )
     with naming(series.paths[i0], "gas (onset snapshot)"):
         onset = onset_from_arrays(arrays0, options, series.paths[i0])
     save_result(cache_dir, key, onset)
@@ -506,6 +517,7 @@ def run_passes(
         center_info=center_info,
         reads=reads,
         spill_keys=spill_keys,
+        paths=list(series.paths),
     )
 
 
@@ -523,7 +535,7 @@ def _start_region_pass(series, cache_dir, options, spill_keys, spill_limit, *, p
             star_keys[i],
             center_of,
             options.region_fraction,
-            (spill_keys[i], options.cell_mass, spill_limit),
+            (spill_keys[i], options.cell_mass, spill_limit, options.center == "auto"),
         )
         for i in range(len(series))
     ]
@@ -539,6 +551,7 @@ def _onset_context(options):
         "f_cal": options.f_cal,
         "onset_residual": options.onset_residual,
         "cell_mass": options.cell_mass,
+        "ambient_contrast": options.ambient_contrast,
     }
 
 
@@ -563,7 +576,9 @@ def _gas_context(onset, edges, options):
         "r_pl0": float(onset["R_pl0"]),
         "enclosed_t0": np.asarray(onset["enclosed0"], dtype=float),
         "total_radius": options.total_radius,
+        "flow_shell_width": options.flow_shell_width,
         "cell_mass": options.cell_mass,
+        "center_moves": options.center == "auto",
     }
 
 

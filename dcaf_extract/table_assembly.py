@@ -14,7 +14,34 @@ from . import formats, plummer
 from .atomic_write import scratch_directory
 from .shells import PERCENTILES, potential_offset, shell_mass_density, shell_volumes
 
-__all__ = ["preload_writers", "snapshot_profiles", "write_tables"]
+__all__ = [
+    "RETENTION_BUDGET",
+    "gas_table_extra",
+    "preload_writers",
+    "snapshot_profiles",
+    "write_tables",
+]
+
+#: The gas-budget columns of retention.ecsv (:func:`dcaf_extract.series_fits.gas_budget`).
+RETENTION_BUDGET = ("M_gas", "M_star", "dM_gas", "dM_star", "Mdot_flow", "dM_flow", "dM_other")
+
+
+def gas_table_extra(fit):
+    """The columns of gas_table.ecsv beyond t, M_pl, R_pl, S, one entry per snapshot (all
+    snapshots; the table keeps those from t0 on): the fits' residual and flag, the whole
+    snapshot's gas and stars, and the budget at the calibration radius."""
+    b = fit.budget
+    return {
+        "fit_rms": fit.fit_flags["fit_rms"],
+        "fit_flag": fit.fit_flags["fit_flag"],
+        "M_gas_total": b["M_gas_total"],
+        "M_star_total": b["M_star_total"],
+        "M_gas_cal": b["M_gas"][:, -1],
+        "M_star_cal": b["M_star"][:, -1],
+        "dM_star_cal": b["dM_star"][:, -1],
+        "dM_flow_cal": b["dM_flow"][:, -1],
+        "dM_other_cal": b["dM_other"][:, -1],
+    }
 
 
 def preload_writers():
@@ -102,6 +129,7 @@ def write_tables(outdir, series, options, passes, fit, *, extra_meta=None):
             "format": formats.describe(getattr(series, "code", None)),
             "t0_sim_myr": t0,
             "n_snapshots": n,
+            "dropped_snapshots": getattr(series, "dropped", []),
             **({"bootstrap": boot.settings} if boot is not None else {}),
             "center": center_info,
             **(extra_meta or {}),
@@ -122,7 +150,9 @@ def write_tables(outdir, series, options, passes, fit, *, extra_meta=None):
             S=s[after],
             provenance=provenance,
             intervals=None if boot is None else boot.gas_intervals(),
+            extra={k: v[after] for k, v in gas_table_extra(fit).items()},
         )
+        budget = fit.budget
         files["retention"] = tables.write_retention(
             tmp / tables.RETENTION_FILE,
             t=np.repeat(t_rel, m_ret),
@@ -133,6 +163,7 @@ def write_tables(outdir, series, options, passes, fit, *, extra_meta=None):
             F_ret_model=f_model.ravel(),
             provenance=provenance,
             intervals=None if boot is None else boot.retention_intervals(),
+            budget={name: budget[name][:, :m_ret].ravel() for name in RETENTION_BUDGET},
         )
         if boot is not None:
             files["bootstrap"] = tables.write_bootstrap(
@@ -140,6 +171,11 @@ def write_tables(outdir, series, options, passes, fit, *, extra_meta=None):
             )
             files["bootstrap_gas"] = tables.write_bootstrap_gas(
                 tmp / tables.BOOTSTRAP_GAS_FILE, t=t_rel[after], **boot.gas, provenance=provenance
+            )
+            files["bootstrap_summary"] = tables.write_bootstrap_summary(
+                tmp / tables.BOOTSTRAP_SUMMARY_FILE,
+                boot.summary_rows(benchmark),
+                provenance=provenance,
             )
         files["births"] = tables.write_births(
             tmp / tables.BIRTHS_FILE,
@@ -150,6 +186,10 @@ def write_tables(outdir, series, options, passes, fit, *, extra_meta=None):
             position=rec.position,
             velocity=rec.velocity,
             provenance=provenance,
+            mass_protostellar=rec.protostellar_mass,
+            status=rec.status,
+            merged_into=rec.merged_into,
+            t_gone=None if rec.t_gone is None else rec.t_gone - t0,
         )
         files["profiles"] = tables.write_profiles(
             tmp / tables.PROFILES_FILE, profiles, percentiles=PERCENTILES, provenance=provenance
@@ -161,7 +201,11 @@ def write_tables(outdir, series, options, passes, fit, *, extra_meta=None):
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     if boot is None:  # resamples of an earlier run do not belong to these tables
-        for name in (tables.BOOTSTRAP_FILE, tables.BOOTSTRAP_GAS_FILE):
+        for name in (
+            tables.BOOTSTRAP_FILE,
+            tables.BOOTSTRAP_GAS_FILE,
+            tables.BOOTSTRAP_SUMMARY_FILE,
+        ):
             (outdir / name).unlink(missing_ok=True)
     return files
 

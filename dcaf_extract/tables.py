@@ -36,6 +36,7 @@ __all__ = [
     "BENCHMARK_FILE",
     "BOOTSTRAP_FILE",
     "BOOTSTRAP_GAS_FILE",
+    "BOOTSTRAP_SUMMARY_FILE",
     "GAS_TABLE_FILE",
     "RETENTION_FILE",
     "BIRTHS_FILE",
@@ -51,6 +52,7 @@ __all__ = [
     "write_births",
     "write_profiles",
     "read_benchmark",
+    "read_quality",
     "read_gas_table",
     "read_retention",
     "read_births",
@@ -60,12 +62,15 @@ __all__ = [
     "write_bootstrap_gas",
     "read_bootstrap",
     "read_bootstrap_gas",
+    "write_bootstrap_summary",
+    "read_bootstrap_summary",
     "table_digest",
 ]
 
 BENCHMARK_FILE = "benchmark.ecsv"
 BOOTSTRAP_FILE = "bootstrap.ecsv"
 BOOTSTRAP_GAS_FILE = "bootstrap_gas.ecsv"
+BOOTSTRAP_SUMMARY_FILE = "bootstrap_summary.ecsv"
 GAS_TABLE_FILE = "gas_table.ecsv"
 RETENTION_FILE = "retention.ecsv"
 BIRTHS_FILE = "births.ecsv"
@@ -161,13 +166,14 @@ def write_benchmark(path, values, *, provenance):
     )
 
 
-def write_gas_table(path, *, t, M_pl, R_pl, S, provenance, intervals=None):
+def write_gas_table(path, *, t, M_pl, R_pl, S, provenance, intervals=None, extra=None):
     """Write ``gas_table.ecsv``: t (Myr since t0), M_pl (Msun), R_pl (pc), S.
 
     ``intervals``: optional dict of the bootstrap columns M_pl_lo, M_pl_hi, R_pl_lo,
-    R_pl_hi (docs/method.md section 1.7).
+    R_pl_hi (docs/method.md section 1.7). ``extra``: optional dict of the other columns
+    of :data:`dcaf_extract.schema.GAS_TABLE` (the fits' flags, the mass budget).
     """
-    cols = {"t": t, "M_pl": M_pl, "R_pl": R_pl, "S": S, **(intervals or {})}
+    cols = {"t": t, "M_pl": M_pl, "R_pl": R_pl, "S": S, **(extra or {}), **(intervals or {})}
     return _write_table(
         path,
         cols,
@@ -178,11 +184,13 @@ def write_gas_table(path, *, t, M_pl, R_pl, S, provenance, intervals=None):
 
 
 def write_retention(
-    path, *, t, f, r, F_ret, F_ret_fit, F_ret_model, provenance, intervals=None
+    path, *, t, f, r, F_ret, F_ret_fit, F_ret_model, provenance, intervals=None, budget=None
 ):  # fmt: skip
     """Write ``retention.ecsv``: one row per snapshot and shell (flattened arrays).
 
-    ``intervals``: optional dict of the bootstrap columns F_ret_lo, F_ret_hi.
+    ``intervals``: optional dict of the bootstrap columns F_ret_lo, F_ret_hi. ``budget``:
+    optional dict of the gas-budget columns (M_gas, M_star, dM_gas, dM_star, Mdot_flow,
+    dM_flow, dM_other; docs/method.md section 1.2.2).
     """
     cols = {
         "t": t,
@@ -191,6 +199,7 @@ def write_retention(
         "F_ret": F_ret,
         "F_ret_fit": F_ret_fit,
         "F_ret_model": F_ret_model,
+        **(budget or {}),
         **(intervals or {}),
     }
     return _write_table(
@@ -202,21 +211,47 @@ def write_retention(
     )
 
 
-def write_births(path, *, id, t_birth, t_first, mass, position, velocity, provenance):
-    """Write ``births.ecsv`` (positions about the analysis centre)."""
+def write_births(
+    path,
+    *,
+    id,
+    t_birth,
+    t_first,
+    mass,
+    position,
+    velocity,
+    provenance,
+    mass_protostellar=None,
+    status=None,
+    merged_into=None,
+    t_gone=None,
+):
+    """Write ``births.ecsv`` (positions about the analysis centre).
+
+    ``mass_protostellar`` (NaN where unknown), ``status`` ("present", "merged", "lost"),
+    ``merged_into`` (-1: not merged) and ``t_gone`` (Myr since t0, NaN: present) default
+    to those of stars that all stay present.
+    """
     position = np.asarray(position, dtype=float).reshape(-1, 3)
     velocity = np.asarray(velocity, dtype=float).reshape(-1, 3)
+    n = len(position)
     cols = {
         "id": np.asarray(id, dtype=np.int64),
         "t_birth": t_birth,
         "t_first": t_first,
         "mass": mass,
+        "mass_protostellar": np.full(n, np.nan)
+        if mass_protostellar is None
+        else mass_protostellar,
         "x": position[:, 0],
         "y": position[:, 1],
         "z": position[:, 2],
         "vx": velocity[:, 0],
         "vy": velocity[:, 1],
         "vz": velocity[:, 2],
+        "status": np.full(n, "present") if status is None else np.asarray(status, dtype=str),
+        "merged_into": np.full(n, -1, np.int64) if merged_into is None else merged_into,
+        "t_gone": np.full(n, np.nan) if t_gone is None else t_gone,
     }
     return _write_table(
         path,
@@ -321,6 +356,50 @@ def write_bootstrap_gas(path, *, t, M_pl, R_pl, S, provenance):
     )
 
 
+#: bootstrap_summary.ecsv columns of whole numbers
+_SUMMARY_INTS = ("biased", "n_finite", "n_degenerate")
+
+
+def write_bootstrap_summary(path, rows, *, provenance):
+    """Write ``bootstrap_summary.ecsv``: one row per parameter of
+    :data:`dcaf_extract.schema.INTERVAL_PARAMETERS`, how its resamples stand about its
+    point estimate (``rows``: :meth:`dcaf_extract.bootstrap.BootstrapResult.summary_rows`;
+    docs/method.md section 1.7.7). The values of a row are in its ``unit``."""
+    cols = {}
+    for name, col in schema.BOOTSTRAP_SUMMARY.items():
+        values = [row[name] for row in rows]
+        if col.unit is None:
+            cols[name] = np.array([str(v) for v in values], dtype=str)
+        elif name in _SUMMARY_INTS:
+            cols[name] = np.array([int(v) for v in values], dtype=np.int64)
+        else:
+            cols[name] = np.array(values, dtype=float)
+    return _write_table(
+        path,
+        cols,
+        schema.BOOTSTRAP_SUMMARY,
+        provenance,
+        description="D-CAF bootstrap intervals of the benchmark parameters: bias and "
+        "degenerate resamples",
+    )
+
+
+def read_bootstrap_summary(path):
+    """Read ``bootstrap_summary.ecsv`` -> dict of (n_parameters,) arrays: str for the text
+    columns, int64 for ``biased``, ``n_finite``, ``n_degenerate``, float for the others."""
+    _, table = _read_table(path, BOOTSTRAP_SUMMARY_FILE, tuple(schema.BOOTSTRAP_SUMMARY))
+    out = {}
+    for name in table.colnames:
+        if name in _SUMMARY_INTS:
+            out[name] = np.asarray(table[name], dtype=np.int64)
+        elif table[name].dtype.kind in "USO":  # ECSV reads an empty string as masked
+            col = table[name]
+            out[name] = np.asarray(col.filled("") if hasattr(col, "filled") else col, dtype=str)
+        else:
+            out[name] = np.asarray(table[name], dtype=float)
+    return out
+
+
 def read_bootstrap(path):
     """Read ``bootstrap.ecsv`` -> dict of arrays (``resample`` and one per parameter)."""
     _, table = _read_table(path, BOOTSTRAP_FILE, ("resample",))
@@ -364,21 +443,67 @@ def _read_table(path, default_name, required):
     return path, table
 
 
+def _is_text(column):
+    return column.dtype.kind in "USO"
+
+
 def read_benchmark(path):
     """Read ``benchmark.ecsv`` (the file or its directory) -> dict of plain floats.
 
-    Raises ValueError naming the file and the missing column.
+    The numeric columns only (NaN where the data could not give a value); the flags and
+    notes are :func:`read_quality`'s. Raises ValueError naming the file and the missing
+    column.
     """
     path, table = _read_table(path, BENCHMARK_FILE, _BENCHMARK_REQUIRED)
     if len(table) != 1:
         raise ValueError(f"{path}: expected one row, found {len(table)}")
-    return {name: float(table[name][0]) for name in table.colnames}
+    return {name: float(table[name][0]) for name in table.colnames if not _is_text(table[name])}
+
+
+def read_quality(path):
+    """What ``benchmark.ecsv`` says the data support (docs/method.md section 1.9).
+
+    Returns
+    -------
+    dict
+        ``flags``: parameter -> flag (every ``<name>_flag`` column; "ok" for a table
+        written without them), ``notes``: list of str, ``phases``: str or None.
+    """
+    from .quality import FLAGGED_PARAMETERS, flag_column
+
+    path, table = _read_table(path, BENCHMARK_FILE, _BENCHMARK_REQUIRED)
+    row = table[0]
+    flags = {
+        p: str(row[flag_column(p)]) if flag_column(p) in table.colnames else "ok"
+        for p in FLAGGED_PARAMETERS
+    }
+    notes = str(row["notes"]) if "notes" in table.colnames else ""
+    return {
+        "flags": flags,
+        "notes": [s.strip() for s in notes.split(" | ") if s.strip()],
+        "phases": str(row["phases"]) if "phases" in table.colnames else None,
+    }
+
+
+def _columns(table, *, ints=()):
+    """Each column of ``table`` as an array: float, int64 for ``ints``, str for text."""
+    out = {}
+    for name in table.colnames:
+        col = table[name]
+        if _is_text(col):
+            out[name] = np.asarray(col, dtype=str)
+        elif name in ints:
+            out[name] = np.asarray(col, dtype=np.int64)
+        else:
+            out[name] = np.asarray(col, dtype=float)
+    return out
 
 
 def read_gas_table(path):
-    """Read ``gas_table.ecsv`` -> dict: ``t`` (Myr since t0), ``M_pl`` (Msun), ``R_pl`` (pc)."""
+    """Read ``gas_table.ecsv`` -> dict: ``t`` (Myr since t0), ``M_pl`` (Msun), ``R_pl`` (pc),
+    and the other columns (``fit_flag`` as str)."""
     _, table = _read_table(path, GAS_TABLE_FILE, ("t", "M_pl", "R_pl"))
-    return {name: np.asarray(table[name], dtype=float) for name in table.colnames}
+    return _columns(table)
 
 
 def read_retention(path):
@@ -389,12 +514,12 @@ def read_retention(path):
 
 
 def read_births(path):
-    """Read ``births.ecsv`` -> dict of arrays: id (int64), t_birth, mass, x, y, z, vx, vy, vz."""
+    """Read ``births.ecsv`` -> dict of arrays: id (int64), t_birth, mass, x, y, z, vx, vy,
+    vz, and where the table has them mass_protostellar, status (str), merged_into
+    (int64), t_gone. Every record is returned, the merged ones too (``status``)."""
     required = ("id", "t_birth", "mass", "x", "y", "z", "vx", "vy", "vz")
     _, table = _read_table(path, BIRTHS_FILE, required)
-    out = {name: np.asarray(table[name], dtype=float) for name in table.colnames}
-    out["id"] = np.asarray(table["id"], dtype=np.int64)
-    return out
+    return _columns(table, ints=("id", "merged_into"))
 
 
 def read_profiles(path):

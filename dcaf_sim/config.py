@@ -74,6 +74,7 @@ See docs/config.md for an example.
 import copy
 import functools
 import logging
+import math
 import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -537,6 +538,37 @@ def _option_names(integrator):
     return {p.name for p in INTEGRATORS[integrator].options}
 
 
+def _missing_note(key, quality):
+    """Why the extraction flagged ``key`` (its first note), or ""."""
+    return next((n for n in quality["notes"] if n.startswith(f"{key}:")), "")
+
+
+def _check_extracted(outdir, gas, gas_table, quality, parameters):
+    """The extraction's parameters that the chosen background needs and does not have
+    (NaN: docs/method.md section 1.9) are one error naming them and the background that
+    runs without them; the flagged ones it uses are one warning each."""
+    if parameters == "bootstrap":
+        return
+    missing = [k for k, v in gas_table.items() if isinstance(v, float) and not math.isfinite(v)]
+    if missing:
+        why = "; ".join(filter(None, (_missing_note(k, quality) for k in missing)))
+        other = "; --gas tabulated runs on the gas table alone" if gas != "tabulated" else ""
+        raise ValueError(
+            f"{outdir}: --gas {gas} needs {', '.join(missing)}, which the extraction could not "
+            f"give ({why or 'NaN in benchmark.ecsv'}){other}"
+        )
+    for key in gas_table:
+        flag = quality["flags"].get(key, "ok")
+        if flag not in ("ok", "unconstrained"):
+            log.warning(
+                "%s: %s is flagged %s in benchmark.ecsv: %s",
+                outdir,
+                key,
+                flag,
+                _missing_note(key, quality).partition(": ")[2] or "see its notes",
+            )
+
+
 def config_from_extract(
     outdir,
     *,
@@ -577,7 +609,7 @@ def config_from_extract(
         the extraction's bootstrap.ecsv, drawn from ``seed``
         (:func:`dcaf_sim.bootstrap_draws.resolve_config`).
     """
-    from dcaf_extract.tables import read_benchmark
+    from dcaf_extract.tables import read_benchmark, read_quality
 
     from .gas.registry import laws_from_extraction
 
@@ -595,10 +627,12 @@ def config_from_extract(
             "-o' wrote (it holds benchmark.ecsv)"
         )
     bench = read_benchmark(outdir)
+    quality = read_quality(outdir)
     gas_table = {"law": gas, **LAWS[gas].from_extraction(outdir, bench)}
     if "t_ff" in bench and bench["t_ff"] > 0:
         gas_table["t_ff"] = bench["t_ff"]
     stars = {k: bench[k] for k in ("eta_r", "eta_sigma", "kappa_sigma")}
+    _check_extracted(outdir, gas, gas_table, quality, parameters)
     if parameters == "bootstrap":
         from .bootstrap_draws import GAS_KEYS
 
@@ -609,8 +643,25 @@ def config_from_extract(
     elif parameters != "point":
         raise ValueError(f"parameters must be 'point' or 'bootstrap', got {parameters!r}")
     births_file = outdir / "births.ecsv"
+    unfitted = [k for k, v in stars.items() if not math.isfinite(v)]
     if births and births_file.exists():
         stars["births"] = str(births_file.resolve())
+        if unfitted:  # too few stars for the birth fits: replay the recorded births
+            for k in unfitted:
+                stars.pop(k)
+            stars["births_phase_space"] = "table"
+            log.warning(
+                "%s: %s could not be fitted (%s): the stars are born where and as the "
+                "simulation's were (births_phase_space = 'table')",
+                outdir,
+                ", ".join(unfitted),
+                _missing_note(unfitted[0], quality).partition(": ")[2] or "NaN",
+            )
+    elif unfitted:
+        raise ValueError(
+            f"{outdir}: the stars' birth phase space ({', '.join(unfitted)}) could not be "
+            "fitted and there is no births.ecsv to replay the recorded births from"
+        )
     else:
         if births:
             log.warning(

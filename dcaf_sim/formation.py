@@ -331,7 +331,9 @@ def gradual_from_births(
     births : mapping
         ``dcaf_extract.tables.read_births`` output: t_birth (Myr since t0,
         i.e. run clock), and as needed id, mass (Msun), x, y, z (pc), vx, vy,
-        vz (km/s).
+        vz (km/s). Records whose ``status`` is "merged" are left out: a sink
+        that merged into another is not a star of its own, its mass is in the
+        star it merged into (docs/method.md section 1.5.3).
     masses : {"table", "kroupa", "equal"}
         "table" keeps the table's masses; "kroupa" draws one IMF mass per birth;
         "equal" gives every star the table's mean mass (same total).
@@ -350,6 +352,9 @@ def gradual_from_births(
     """
     if not isinstance(births, Mapping) or "t_birth" not in births:
         raise ValueError("births table lacks column t_birth")
+    if "status" in births:
+        keep = np.asarray(births["status"]).astype(str) != "merged"
+        births = {k: np.asarray(v)[keep] for k, v in births.items()}
     rng = _generator(rng)
     t = np.asarray(births["t_birth"], dtype=float)
     if t.ndim != 1 or t.size == 0 or not np.all(np.isfinite(t)):

@@ -160,6 +160,7 @@ def parse_center(values):
 def main(args):
     """Run the subcommand."""
     from ..pipeline import ExtractOptions, run_extraction
+    from ..quality import FitQualityWarning
     from ..region import CenterOffsetWarning
 
     center = parse_center(args.center)
@@ -183,9 +184,11 @@ def main(args):
         print(f"dcaf-extract run: note: {note}", file=sys.stderr)
     progress = not args.no_progress
     # every centre warning (not once per place in the code), each printed as it is given
-    # by the CLI's one-line warnings, so that it also precedes an error it explains
+    # by the CLI's one-line warnings, so that it also precedes an error it explains; and
+    # every note on what the data do not support (docs/method.md section 1.9)
     with warnings.catch_warnings():
         warnings.simplefilter("always", CenterOffsetWarning)
+        warnings.simplefilter("always", FitQualityWarning)
         result = run_extraction(
             series,
             args.output,
@@ -208,11 +211,19 @@ def main(args):
     return 0
 
 
+def _value(b, name, unit=""):
+    """``1.234 Myr``, with the parameter's flag where it is not "ok" (``nan [unconstrained]``)."""
+    text = f"{b[name]:.4g}{unit}"
+    flag = b.get(f"{name}_flag", "ok")
+    return text if flag == "ok" else f"{text} [{flag}]"
+
+
 def summary_line(n, code, b):
-    """The one-line summary of an extraction; each time says its clock."""
+    """The one-line summary of an extraction; each time says its clock, each parameter the
+    data do not fully support its flag (docs/method.md section 1.9)."""
     return (
         f"{n} snapshots ({code}), first star t0 = {b['t0_sim']:.4g} Myr (simulation clock); "
-        f"R_pl0 = {b['R_pl0']:.4g} pc, M0 = {b['M0']:.4g} Msun, F_ret_max = "
-        f"{b['F_ret_max']:.4g}, t_ge - t0 = {b['t_ge']:.4g} Myr, t_exp = {b['t_exp']:.4g} Myr, "
-        f"N_star = {b['N_star']}, SFE = {b['SFE']:.4g}"
+        f"R_pl0 = {_value(b, 'R_pl0', ' pc')}, M0 = {_value(b, 'M0', ' Msun')}, F_ret_max = "
+        f"{_value(b, 'F_ret_max')}, t_ge - t0 = {_value(b, 't_ge', ' Myr')}, t_exp = "
+        f"{_value(b, 't_exp', ' Myr')}, N_star = {b['N_star']}, SFE = {_value(b, 'SFE')}"
     )

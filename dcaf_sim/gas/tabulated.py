@@ -17,6 +17,7 @@ table itself (:meth:`TabulatedLaw.input_files`: both are in a run file's input
 digests, so a changed one is seen when a run resumes).
 """
 
+import logging
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -26,6 +27,8 @@ from .laws import TimeLaw, TwoPhaseLaw, scalar_or_array
 from .schema import gas_parameter
 
 __all__ = ["TabulatedLaw", "CONTINUATION_KEYS", "benchmark_beside"]
+
+log = logging.getLogger(__name__)
 
 #: keys of the two-phase law that continues a table
 CONTINUATION_KEYS = tuple(p.name for p in TwoPhaseLaw.parameters)
@@ -181,7 +184,17 @@ class TabulatedLaw(TimeLaw):
         table = Path(outdir) / "gas_table.ecsv"
         if not table.exists():
             raise ValueError(f"--gas tabulated needs {table}, which does not exist")
-        return {"table": str(table.resolve()), "t_ge": benchmark["t_ge"]}
+        out = {"table": str(table.resolve()), "t_ge": benchmark["t_ge"]}
+        unfitted = [k for k in CONTINUATION_KEYS if not np.isfinite(benchmark.get(k, 0.0))]
+        if unfitted:  # no two-phase law to continue the table by (docs/method.md 2.1.1)
+            log.warning(
+                "%s: the two-phase law was not fitted (%s NaN in benchmark.ecsv): past the "
+                "gas table's end the background holds its last values (after = 'hold')",
+                outdir,
+                ", ".join(unfitted),
+            )
+            out["after"] = "hold"
+        return out
 
     @property
     def after_description(self):

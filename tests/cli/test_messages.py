@@ -120,25 +120,25 @@ def test_an_error_of_several_lines_is_printed_as_one(capsys):
     )
 
 
-def test_a_centre_far_outside_the_cloud_warns_before_the_error_it_causes(tmp_path):
+def test_a_centre_far_outside_the_cloud_warns_before_what_it_causes(tmp_path):
     """A fixed centre 1e9 pc away: R_pl0 fitted about it is ~1e9 pc too, so the offset
     compared with that R_pl0 looked small and nothing was said; and the run's warnings
     were printed only after a run that succeeded. Now the offset is compared with the
     gas's own size about its centre (R_pl0 ~ 5 pc for this fixture), and the warning
-    comes before the error that such a centre leads to."""
+    comes first, before the notes on what the fits about such a centre cannot give."""
     fixtures = Path(__file__).resolve().parents[1] / "fixtures" / "starforge_single"
     out = tmp_path / "out"
     r = cli("dcaf-extract", "run", fixtures, "-o", out, "--quiet", "--center", "1e9", "1e9", "1e9")
-    assert r.returncode == 1, r.stderr
+    assert r.returncode == 0, r.stderr
     lines = r.stderr.splitlines()
-    warned = [i for i, s in enumerate(lines) if s.startswith("dcaf-extract run: warning:")]
-    failed = [i for i, s in enumerate(lines) if s.startswith("dcaf-extract run: error:")]
-    assert len(warned) == 1 and failed == [len(lines) - 1] and warned[0] < failed[0], r.stderr
-    text = lines[warned[0]]
+    warned = [s for s in lines if s.startswith("dcaf-extract run: warning:")]
+    assert len(warned) >= 2, r.stderr
+    text = warned[0]
     assert "snapshot_001.hdf5: the analysis centre (1e+09, 1e+09, 1e+09 pc" in text
     # the scale is the gas's own (a few pc), not the R_pl0 fitted about the wrong centre
     scale = float(text.split("(R_pl0 ~ ")[1].split(" pc")[0])
     assert 1.0 < scale < 20.0
-    assert not any(p.suffix == ".ecsv" for p in out.glob("*"))  # no tables left behind
-    # a fit of the whole series names the series
-    assert lines[-1].startswith(f"dcaf-extract run: error: {fixtures}: the series fit failed: ")
+    # the fits say what they could not find about that centre, each in one line naming
+    # the series, and the summary line shows the flags
+    assert all(f"warning: {fixtures}: " in s for s in warned[1:]), r.stderr
+    assert "[unconstrained]" in r.stdout or "[bound]" in r.stdout, r.stdout

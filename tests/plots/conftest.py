@@ -9,8 +9,12 @@ engine's own writer, all laid out as :data:`dcaf_sim.plots.DEMO_LAYOUT` says the
 demo writes them (the notebooks' quick mode reads that layout).
 """
 
+import warnings
+
 import matplotlib
 import pytest
+
+from dcaf_extract.quality import FitQualityWarning
 
 matplotlib.use("Agg")
 
@@ -83,7 +87,9 @@ def extract_data(tmp_path_factory):
     # bootstrapped as `dcaf-extract run` does by default (fewer resamples), so that the
     # figures draw their 68% intervals
     options = ExtractOptions(bootstrap=40)
-    run_extraction(SnapshotSeries.open(paths["snapshots"]), paths["extract"], options=options)
+    with warnings.catch_warnings():  # the figures are the subject, not the fits' notes
+        warnings.simplefilter("ignore", FitQualityWarning)
+        run_extraction(SnapshotSeries.open(paths["snapshots"]), paths["extract"], options=options)
     return paths, series
 
 

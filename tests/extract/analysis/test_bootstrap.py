@@ -14,6 +14,13 @@ from dcaf_extract.retention import enclosed_mass
 
 from .memseries import NpzSeries, write_npz_series
 
+# what the resamples show of the point estimates (a biased interval: the region radius is
+# the largest of the snapshots' 90% radii, which noise raises) is said in one warning,
+# tested in test_bootstrap_honest.py; here the intervals themselves are the subject
+pytestmark = pytest.mark.filterwarnings(
+    "ignore:.*bootstrap. the 68% intervals of:dcaf_extract.quality.FitQualityWarning"
+)
+
 T0, DT = 0.5, 0.25
 TRUE = TwoPhaseGasModel(M0=3000.0, R_pl0=1.5, t_ge=T0 + 2.0, F_ret_max=2.2, t_exp=1.0, t0=T0)
 TIMES = T0 + DT * np.arange(-1, 17)  # t_ge a snapshot time, 18 snapshots
@@ -446,11 +453,17 @@ def test_committed_torch_series_get_finite_intervals(fixture, tmp_path):
     ends where the point value is finite, but tau_col's upper end, which is infinite
     when more than 16% of the resamples see no contraction (docs/method.md section
     1.7.4), and finite bands wherever F_ret, R_pl and M_pl are finite."""
+    from dcaf_extract.quality import FitQualityWarning
     from dcaf_extract.series import SnapshotSeries
 
     out = tmp_path / "out"
-    run_extraction(SnapshotSeries.open(FIXTURES / fixture), out,
-                   options=ExtractOptions(bootstrap=bs.DEFAULT_RESAMPLES))  # fmt: skip
+    # what the sparse fixtures cannot resolve is said (t_exp below their 4-Myr cadence,
+    # a peak at t0), each in one warning; any other warning fails the test
+    with pytest.warns(
+        FitQualityWarning, match="t_exp: t_exp = .* snapshot spacing|t_ge: |bootstrap: "
+    ):
+        run_extraction(SnapshotSeries.open(FIXTURES / fixture), out,
+                       options=ExtractOptions(bootstrap=bs.DEFAULT_RESAMPLES))  # fmt: skip
     row = Table.read(out / "benchmark.ecsv")
     for p in bs.PARAMETERS:
         lo, hi = float(row[f"{p}_lo"][0]), float(row[f"{p}_hi"][0])

@@ -45,14 +45,19 @@ def test_h5py_engine_gives_the_same_tables_as_yt(tmp_path):
 
 
 def test_extraction_reads_only_the_gas_fields_it_uses(tmp_path, monkeypatch):
-    """SPH snapshots: no gas velocities or smoothing lengths (unused: 32 bytes a particle)."""
+    """SPH snapshots: no smoothing lengths (unused: 8 bytes a particle); the velocities
+    are read for the gas flow through the retention spheres."""
     from dcaf_extract.formats import starforge
     from dcaf_extract.pipeline import gas_fields_needed
 
-    assert gas_fields_needed("auto", "starforge") == ("potential",)
-    assert gas_fields_needed("auto", "torch") == ("potential", "smoothing_length")
-    assert gas_fields_needed("spread", "starforge") == ("potential", "smoothing_length")
-    assert gas_fields_needed("points", "torch") == ("potential",)
+    assert gas_fields_needed("auto", "starforge") == ("potential", "velocity")
+    assert gas_fields_needed("auto", "torch") == ("potential", "velocity", "smoothing_length")
+    assert gas_fields_needed("spread", "starforge") == (
+        "potential",
+        "velocity",
+        "smoothing_length",
+    )
+    assert gas_fields_needed("points", "torch") == ("potential", "velocity")
     snaps = tmp_path / "snaps"
     args = ["synth", str(snaps), "--n-gas", "2000", "--n-snapshots", "5", "--M-star", "100"]
     assert cli_main([*args, "--seed", "2"]) == 0
@@ -68,13 +73,13 @@ def test_extraction_reads_only_the_gas_fields_it_uses(tmp_path, monkeypatch):
     assert cli_main(["run", str(snaps), "-o", str(tmp_path / "out"), "--quiet"]) == 0
     # the region pass: positions and masses for the centre (and the stars); the gas pass:
     # the fields the analysis uses
-    assert sorted(asked) == [()] * 5 + [("potential",)] * 5
+    assert sorted(asked) == [()] * 5 + [("potential", "velocity")] * 5
     asked.clear()
     series = SnapshotSeries.open(snaps)
     run_extraction(series, tmp_path / "spread", options=ExtractOptions(cell_mass="spread"))
-    assert sorted(asked) == [()] * 5 + [("potential", "smoothing_length")] * 5
+    assert sorted(asked) == [()] * 5 + [("potential", "velocity", "smoothing_length")] * 5
     asked.clear()
     run_extraction(series, tmp_path / "domain", options=ExtractOptions(center="domain"))
     # a stars-only region pass, one gas read each, and the t0 snapshot's positions and
     # masses once for the check of the given centre against the gas centre
-    assert sorted(asked) == [()] + [("potential",)] * 5
+    assert sorted(asked) == [()] + [("potential", "velocity")] * 5

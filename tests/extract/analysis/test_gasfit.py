@@ -102,12 +102,51 @@ def test_two_phase_fit_recovers_model():
     assert fit.t_exp_residual < 1e-8
 
 
-def test_two_phase_needs_post_peak_snapshot():
+def test_two_phase_without_a_post_peak_snapshot_leaves_t_exp_unconstrained():
+    """A series that ends at its retention peak: the collapse is fitted, t_exp is NaN,
+    and t_ge, F_ret,max are marked as lower limits (no error)."""
     t = np.linspace(0.0, 2.0, 5)
     ri = plummer.lagrangian_radius(np.array([0.1, 0.5]), TRUE.R_pl0)
     f = model_retention(TRUE, t, ri)
-    with pytest.raises(ValueError, match="after the retention peak"):
-        fit_two_phase(t, ri, f, f[:, 0], r_pl0=TRUE.R_pl0, m0=TRUE.M0)
+    fit = fit_two_phase(t, ri, f, f[:, 0], r_pl0=TRUE.R_pl0, m0=TRUE.M0)
+    p, q = fit.parameters, fit.quality
+    assert np.isnan(p["t_exp"]) and np.isnan(fit.t_exp_residual)
+    assert q.flag("t_exp") == "unconstrained"
+    assert q.flag("t_ge") == "bound" and q.flag("F_ret_max") == "bound"
+    assert p["t_ge"] == 2.0 and p["F_ret_max"] == pytest.approx(TRUE.F_ret_max, rel=1e-12)
+    assert p["tau_col"] == pytest.approx(TRUE.tau_col, rel=1e-12)
+    assert fit.collapse_residual < 1e-12
+    assert any(n.startswith("t_exp: no snapshot after the retention peak") for n in q.notes)
+    # the model holds R_pl(t_ge) after the peak (t_exp = inf), so it still draws the curves
+    assert fit.model.t_exp == np.inf
+    assert fit.model.scale_radius(3.0) == pytest.approx(TRUE.R_pl_ge, rel=1e-12)
+
+
+def test_two_phase_peak_beyond_any_plummer_is_unphysical():
+    """f_cal F_ret,max >= 1: no Plummer of mass M0 holds that much inside r_cal, so
+    R_pl(t_ge), tau_col and t_exp are NaN (the model cannot be built)."""
+    t = np.linspace(0.0, 2.0, 5)
+    ri = plummer.lagrangian_radius(np.array([0.1, 0.5]), TRUE.R_pl0)
+    f = np.ones((5, 2))
+    cal = np.array([1.0, 4.0, 12.0, 5.0, 2.0])
+    fit = fit_two_phase(t, ri, f, cal, r_pl0=TRUE.R_pl0, m0=TRUE.M0)
+    assert fit.model is None and fit.parameters["F_ret_max"] == 12.0
+    assert all(np.isnan(fit.parameters[k]) for k in ("t_exp", "tau_col", "R_pl_ge"))
+    assert fit.quality.flag("R_pl_ge") == "unphysical"
+    assert fit.quality.flag("t_exp") == "unconstrained"
+
+
+def test_two_phase_flags_t_exp_below_the_cadence():
+    """An expulsion faster than the snapshot spacing is fitted but marked unresolved."""
+    fast = TwoPhaseGasModel(M0=4000.0, R_pl0=1.5, t_ge=2.0, F_ret_max=2.5, t_exp=0.1)
+    t = np.arange(0.0, 5.01, 0.5)
+    ri = plummer.lagrangian_radius(np.array([0.1, 0.5, 0.9]), fast.R_pl0)
+    f = model_retention(fast, t, ri)
+    fit = fit_two_phase(t, ri, f, f[:, 0], r_pl0=fast.R_pl0, m0=fast.M0)
+    assert fit.parameters["t_exp"] < 0.5
+    assert fit.quality.flag("t_exp") == "unresolved"
+    slow = model_retention(TRUE, t, ri)
+    assert fit_two_phase(t, ri, slow, slow[:, 0], r_pl0=1.5, m0=4000.0).quality.flags == {}
 
 
 def test_two_phase_pure_expansion():

@@ -92,7 +92,11 @@ def test_resume_gives_identical_tables(extracted, npz_dir, tmp_path):
     assert again.reads == 0  # everything from the cache
     for name in names:
         assert (out / name).read_bytes() == before[name]
-    assert again.benchmark == res.benchmark
+    assert again.benchmark.keys() == res.benchmark.keys()
+    for key, value in res.benchmark.items():  # NaN where the data give no number
+        assert again.benchmark[key] == value or (
+            value != value and again.benchmark[key] != again.benchmark[key]
+        ), key
     # an interrupted run: half the cache is gone; the rerun recomputes it and agrees
     cached = sorted((out / ".cache").glob("gas-*.npz"))
     for p in cached[::2]:
@@ -139,13 +143,38 @@ def test_parallel_equals_serial(extracted, npz_dir, tmp_path):
                 assert list(got[col]) == list(want[col]), f"{name}:{col}"
 
 
-def test_no_partial_output_on_error(npz_dir, tmp_path):
-    series = NpzSeries(npz_dir[0])
-    series.t0_index = len(series) - 1  # no snapshot after the "peak": t_exp undefined
-    with pytest.raises(ValueError, match="after the retention peak"):
-        run_extraction(series, tmp_path / "bad")
+def test_no_partial_output_on_error(npz_dir, tmp_path, monkeypatch):
+    """A table that cannot be written (here the births) leaves none of the others."""
+    from dcaf_extract import tables
+
+    def broken(path, **_):
+        raise OSError(f"{path}: no space left on device")
+
+    monkeypatch.setattr(tables, "write_births", broken)
+    with pytest.raises(OSError, match="no space left"):
+        run_extraction(NpzSeries(npz_dir[0]), tmp_path / "bad")
     leftovers = [p.name for p in (tmp_path / "bad").iterdir() if p.name != ".cache"]
     assert leftovers == []
+
+
+def test_a_series_that_ends_at_its_peak_gets_every_table(npz_dir, tmp_path):
+    """t0 at the last snapshot: no snapshot after the retention peak. Every table is
+    written; t_exp is NaN with its reason in the table and a warning."""
+    from dcaf_extract.quality import FitQualityWarning
+    from dcaf_extract.tables import read_benchmark, read_quality
+
+    series = NpzSeries(npz_dir[0])
+    series.t0_index = len(series) - 1
+    with pytest.warns(FitQualityWarning, match="t_exp: no snapshot after the retention peak"):
+        res = run_extraction(series, tmp_path / "end")
+    names = {"benchmark.ecsv", "gas_table.ecsv", "retention.ecsv", "births.ecsv", "profiles.h5"}
+    assert names <= {p.name for p in (tmp_path / "end").iterdir()}
+    bench = read_benchmark(tmp_path / "end")
+    assert np.isnan(bench["t_exp"]) and np.isfinite(bench["R_pl0"]) and bench["M0"] > 0
+    q = read_quality(tmp_path / "end")
+    assert q["flags"]["t_exp"] == "unconstrained"
+    assert any("no snapshot after the retention peak" in n for n in q["notes"])
+    assert res.benchmark["t_exp_flag"] == "unconstrained"
 
 
 def test_missing_column_named(tmp_path):

@@ -13,6 +13,7 @@ from dcaf_extract.cli import main as cli_main
 from dcaf_extract.commands.info import summarise
 from dcaf_extract.gasmodel import TwoPhaseGasModel
 from dcaf_extract.pipeline import ExtractOptions, run_extraction
+from dcaf_extract.quality import FitQualityWarning
 from dcaf_extract.region import CenterOffsetWarning
 from dcaf_extract.series import SnapshotSeries
 from dcaf_extract.synthetic import TRUTH_FILE, StarFormation, write_series
@@ -221,7 +222,10 @@ def test_run_command_warns_in_one_line(rough, tmp_path, capsys):
     assert rc == 0
     captured = capsys.readouterr()
     lines = [x for x in captured.err.splitlines() if "warning" in x]
-    assert len(lines) == 1 and lines[0].startswith("dcaf-extract run: warning: ")
+    assert all(x.startswith("dcaf-extract run: warning: ") for x in lines)
+    # the centre's once; the others are the fits' own notes, each on one line
+    assert sum("the analysis centre" in x for x in lines) == 1
+    assert all(f"{series.directory}: " in x for x in lines if "the analysis centre" not in x)
     # every time in the summary line says its clock
     summary = captured.out.splitlines()[0]
     assert f"first star t0 = {T0:.4g} Myr (simulation clock)" in summary
@@ -334,7 +338,11 @@ def _case(recovered, key):
             roughness=roughness,
             torch_options={"cells_per_scale": 2.0} if layout == "torch" else None,
         )
-        res = run_extraction(SnapshotSeries.open(s.directory), d / "out")
+        with warnings.catch_warnings():
+            # the accuracy is the subject here; what the fits flag on rough data (per-
+            # snapshot fits that run away after the expulsion) is tested on its own
+            warnings.simplefilter("ignore", FitQualityWarning)
+            res = run_extraction(SnapshotSeries.open(s.directory), d / "out")
         done[key] = (res.benchmark, s.planted["noiseless"])
     return done[key]
 

@@ -6,6 +6,7 @@ import json
 import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import h5py
@@ -14,6 +15,7 @@ import pytest
 
 from dcaf_extract.formats import generic
 from dcaf_extract.pipeline import run_extraction
+from dcaf_extract.quality import FitQualityWarning
 from dcaf_extract.series import SnapshotSeries
 from dcaf_extract.snapshot import SnapshotError
 
@@ -82,7 +84,9 @@ def fresh(tmp_path_factory):
 
 
 def _native(directory, tmp_path):
-    res = run_extraction(SnapshotSeries.open(directory), tmp_path / directory.name)
+    with warnings.catch_warnings():  # what the fits flag is not the subject here
+        warnings.simplefilter("ignore", FitQualityWarning)
+        res = run_extraction(SnapshotSeries.open(directory), tmp_path / directory.name)
     return res.benchmark
 
 

@@ -120,7 +120,7 @@ def test_code_choices_and_option_checks_come_from_the_registry(arepo_format, are
         capsys.readouterr().err
     )
     # its declared gas elements decide which gas fields the extraction asks for
-    assert gas_fields_needed("auto", "arepo") == ("potential", "smoothing_length")
+    assert gas_fields_needed("auto", "arepo") == ("potential", "velocity", "smoothing_length")
 
 
 def test_registry_refuses_what_would_be_ambiguous(arepo_format, monkeypatch):
@@ -144,8 +144,8 @@ def test_gas_elements_are_what_the_formats_declare():
     assert formats.gas_elements("torch") == "cells"
     assert formats.gas_elements("yt") is None  # each dataset says
     assert formats.gas_elements("npz") is None  # not a registered format
-    assert gas_fields_needed("auto", "starforge") == ("potential",)
-    assert gas_fields_needed("auto", "torch") == ("potential", "smoothing_length")
+    assert gas_fields_needed("auto", "starforge") == ("potential", "velocity")
+    assert gas_fields_needed("auto", "torch") == ("potential", "velocity", "smoothing_length")
 
 
 def test_detection_still_names_two_codes_in_one_directory(arepo_format, arepo_dir, tmp_path):
