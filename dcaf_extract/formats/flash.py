@@ -362,7 +362,23 @@ _GRID_SOURCE_NAMES = {
     "gas.density": "dens",
     "gas.mass": "dens",
     "gas.potential": "gpot",
+    "gas.velocity": "velx, vely, velz",
 }
+#: The gas velocity variables (cm/s), read where a file holds all three (checkpoints
+#: always do; plot files when the run lists them among its plot variables).
+VELOCITY_VARIABLES = ("velx", "vely", "velz")
+#: cm/s per km/s.
+_CMS_PER_KMS = 1e5
+
+
+def has_velocities(f):
+    """Whether an open FLASH file holds the three gas velocity variables, shaped like
+    ``dens``."""
+    names = [n.decode("ascii", "ignore").strip() for n in f["unknown names"][:].ravel()]
+    return all(
+        v in names and v in f and f[v].shape == f["dens"].shape and f[v].dtype.kind == "f"
+        for v in VELOCITY_VARIABLES
+    )
 
 
 def block_locator(path, ncell):
@@ -430,6 +446,13 @@ def read_cells_yt(path, part_path, has_gpot, with_bgpt):
                     gpot = cgs(ad, ("flash", "gpot"), "cm**2/s**2")
                     gpot /= ERG_PER_G_PER_KMS2
                     out["gpot"] = gpot
+                out["vel"] = None
+                if all(("flash", v) in ds.field_list for v in VELOCITY_VARIABLES):
+                    vel = np.empty((len(dx), 3))
+                    for k, v in enumerate(VELOCITY_VARIABLES):
+                        vel[:, k] = cgs(ad, ("flash", v), "cm/s")
+                    vel /= _CMS_PER_KMS
+                    out["vel"] = vel
                 if with_bgpt and ("flash", "bgpt") in ds.field_list:
                     # erg/g in the file; yt does not know the field, so it has no units
                     out["bgpt"] = np.asarray(ad["flash", "bgpt"].d) / ERG_PER_G_PER_KMS2
@@ -475,6 +498,8 @@ def read_cells_h5py(path, part_path, has_gpot, with_bgpt, *, chunk_blocks=256):
         names = ["dens"] + (["gpot"] if has_gpot else [])
         if with_bgpt and "bgpt" in f:
             names.append("bgpt")
+        if has_velocities(f):
+            names.extend(VELOCITY_VARIABLES)
         n = len(leaves) * ncell
         cat = {name: np.empty(n) for name in [*names, "dx", "vol"]}
         cat["x"] = np.empty((n, 3))
@@ -503,6 +528,10 @@ def read_cells_h5py(path, part_path, has_gpot, with_bgpt, *, chunk_blocks=256):
         for name in ("gpot", "bgpt"):
             if name in cat:
                 cat[name] /= ERG_PER_G_PER_KMS2
+        vel = None
+        if "velx" in cat:
+            vel = np.column_stack([cat.pop(v) for v in VELOCITY_VARIABLES])
+            vel /= _CMS_PER_KMS
         lo_pc, hi_pc = domain_pc(f, path)
         levels = f["refine level"][:]
     return {
@@ -512,6 +541,7 @@ def read_cells_h5py(path, part_path, has_gpot, with_bgpt, *, chunk_blocks=256):
         "dens": cat["dens"],
         "gpot": cat.get("gpot"),
         "bgpt": cat.get("bgpt"),
+        "vel": vel,
         "lo": lo_pc,
         "hi": hi_pc,
         "n_blocks": len(node),
@@ -637,6 +667,7 @@ def read_gas(path, part_path, has_gpot, *, with_bgpt=False, engine="h5py"):
     domain_lo, domain_hi = grid["lo"], grid["hi"]
     x, dx, vol_cm3, dens_cgs = grid.pop("x"), grid.pop("dx"), grid.pop("vol"), grid.pop("dens")
     gpot = grid.pop("gpot")
+    vel = grid.pop("vel", None)
     ncell = len(dens_cgs) // max(grid["n_leaves"], 1)
     where = block_locator(path, ncell)
     grid_sources = {
@@ -645,6 +676,7 @@ def read_gas(path, part_path, has_gpot, *, with_bgpt=False, engine="h5py"):
         "density": Source(path, "dens", where=where),
         "mass": Source(path, "dens", where=where),
         "potential": Source(path, "gpot", where=where),
+        "velocity": Source(path, "velx, vely, velz", where=where),
     }
     # cell sizes and densities first (the masses are made of them)
     check_gas(
@@ -654,6 +686,7 @@ def read_gas(path, part_path, has_gpot, *, with_bgpt=False, engine="h5py"):
             "density": dens_cgs,
             "smoothing_length": dx,
             "potential": gpot,
+            "velocity": vel,
         },
         path=path,
         sources=grid_sources,
@@ -672,6 +705,13 @@ def read_gas(path, part_path, has_gpot, *, with_bgpt=False, engine="h5py"):
     mass /= MSUN_G
     density = dens_cgs
     density /= DENS_CGS_PER_MSUN_PC3
-    gas = GasData(position=x, mass=mass, density=density, potential=gpot, smoothing_length=dx)
+    gas = GasData(
+        position=x,
+        mass=mass,
+        density=density,
+        potential=gpot,
+        velocity=vel,
+        smoothing_length=dx,
+    )
     grid["sources"] = dict(_GRID_SOURCE_NAMES)
     return gas, grid

@@ -245,3 +245,16 @@ def test_the_bootstrap_on_real_data_is_finite_and_counts_what_it_leaves_out(nofb
     k = list(rows["parameter"]).index("t_exp")
     if rows["n_degenerate"][k]:
         assert any("resamples of 50 without a value" in m and "t_exp" in m for m in messages)
+
+
+def test_yt_reads_the_real_files_as_h5py_does(tmp_path):
+    """GIZMO 2022 writes GIZMO_version, so yt takes its gizmo frontend; the arrays are the
+    h5py reader's to rounding (yt converts the densities' units in another order)."""
+    copy = copy_series(("snapshot_019.hdf5",), tmp_path / "one")
+    a = starforge.read_snapshot(copy / "snapshot_019.hdf5")
+    b = starforge.read_snapshot(copy / "snapshot_019.hdf5", engine="yt", index_dir=tmp_path)
+    for name in ("position", "mass", "density", "potential", "velocity"):
+        want = getattr(a.gas, name)
+        np.testing.assert_allclose(getattr(b.gas, name), want, rtol=1e-12, err_msg=name)
+    np.testing.assert_array_equal(b.stars.mass, a.stars.mass)
+    np.testing.assert_array_equal(b.stars.protostellar_mass, a.stars.protostellar_mass)

@@ -2,6 +2,8 @@
 the names padded with spaces as FLASH pads them, one leaf block, and the variants a
 real run may have. Every problem is one error naming the file."""
 
+from pathlib import Path
+
 import h5py
 import numpy as np
 import pytest
@@ -161,3 +163,46 @@ def test_plot_files_of_two_base_names_are_noted(run_dir, tmp_path, capsys):
     ]
     cli_main(["run", str(run_dir), "-o", str(tmp_path / "out"), "-q", "--bootstrap", "0"])
     assert f"dcaf-extract run: note: {s.notes[0]}" in capsys.readouterr().err
+
+
+def _add_velocities(path, rng):
+    """Add velx, vely, velz (cm/s, ~3 km/s) to a FLASH file; return them in km/s."""
+    with h5py.File(path, "r+") as f:
+        shape = f["dens"].shape
+        want = rng.normal(0.0, 3.0, (*shape, 3))
+        names = [n for n in f["unknown names"][:].ravel()]
+        width = f["unknown names"].dtype.itemsize
+        del f["unknown names"]
+        rows = [n.ljust(width) for n in [*names, b"velx", b"vely", b"velz"]]
+        f["unknown names"] = np.array([[n] for n in rows], dtype=f"S{width}")
+        for k, v in enumerate(("velx", "vely", "velz")):
+            f[v] = (want[..., k] * 1e5).astype(f["dens"].dtype)
+    return want
+
+
+def test_gas_velocities_are_read_where_the_file_holds_them(run_dir):
+    """A plot file that lists velx, vely, velz (cm/s): the gas velocities in km/s;
+    without them, none (and the gas flow of the budget is NaN)."""
+    path = run_dir / "torch_hdf5_plt_cnt_0001"
+    assert torch.read_snapshot(path).gas.velocity is None
+    want = _add_velocities(path, np.random.default_rng(4))
+    got = torch.read_snapshot(path)
+    # one leaf block: its cells in FLASH's (z, y, x) order, as the positions are
+    np.testing.assert_allclose(got.gas.velocity, want.reshape(-1, 3), rtol=1e-6)
+
+
+def test_gas_velocities_through_yt_are_those_of_h5py(tmp_path):
+    import shutil
+
+    fixtures = Path(__file__).resolve().parents[2] / "fixtures" / "torch_plt"
+    d = tmp_path / "plt"
+    d.mkdir()
+    for name in ("torch_hdf5_plt_cnt_0002", "torch_hdf5_part_0002", "stars0002.amuse"):
+        shutil.copy(fixtures / name, d / name)
+    _add_velocities(d / "torch_hdf5_plt_cnt_0002", np.random.default_rng(5))
+    a = torch.read_snapshot(d / "torch_hdf5_plt_cnt_0002")
+    b = torch.read_snapshot(d / "torch_hdf5_plt_cnt_0002", engine="yt")
+    assert a.gas.velocity is not None and b.gas.velocity is not None
+    ia, ib = (np.lexsort(s.gas.position.T[::-1]) for s in (a, b))
+    np.testing.assert_allclose(b.gas.position[ib], a.gas.position[ia], rtol=1e-12)
+    np.testing.assert_allclose(b.gas.velocity[ib], a.gas.velocity[ia], rtol=1e-6)
