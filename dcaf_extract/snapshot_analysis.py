@@ -37,6 +37,7 @@ __all__ = [
     "onset_from_arrays",
     "star_records",
     "sphere_velocity",
+    "ShellDensities",
     "density_contrast",
     "in_ambient",
     "ambient_radius",
@@ -107,9 +108,8 @@ def sphere_velocity(r, mass, velocity):
     """The velocity (km/s) the retention spheres move with when the centre is found in
     every snapshot: the mass-weighted mean velocity of the gas elements nearer the
     centre than the median element (the cloud's bulk, which the centre follows)."""
-    inner = r <= np.median(r)
-    w = mass[inner]
-    return np.einsum("i,ij->j", w, velocity[inner]) / w.sum()
+    w = np.where(r <= np.median(r), mass, 0.0)
+    return (w @ velocity) / w.sum()
 
 
 def gas_arrays(snapshot, center, *, cell_mass="auto", center_moves=True):
@@ -159,13 +159,20 @@ def inflow_rates(r, mass, radial_velocity, radii, *, width=DEFAULT_FLOW_SHELL_WI
     (a shell average of the flux density; exact for a steady flow through the shell).
     """
     radii = np.asarray(radii, dtype=float)
-    out = np.empty(len(radii))
-    mv = mass * radial_velocity
-    for k, big_r in enumerate(radii):
-        half = 0.5 * width * big_r
-        sel = np.abs(r - big_r) < half
-        out[k] = -np.sum(mv[sel]) / (width * big_r) / MYR_PER_PC_PER_KMS
-    return out
+    lo, hi = radii * (1.0 - 0.5 * width), radii * (1.0 + 0.5 * width)
+    # one search of every element among the shells' edges; the shells may overlap, so
+    # each shell's sum is a difference of the cumulative sums between the edges
+    edges = np.unique(np.concatenate((lo, hi)))
+    between = np.bincount(
+        np.searchsorted(edges, r, side="right"),
+        weights=mass * radial_velocity,
+        minlength=len(edges) + 1,
+    )
+    cum = np.concatenate(([0.0], np.cumsum(between)))
+    i_lo = np.searchsorted(edges, lo, side="right")
+    i_hi = np.searchsorted(edges, hi, side="left")
+    flux = cum[i_hi + 1] - cum[i_lo]  # sum of m v_r over lo < r < hi
+    return -flux / (width * radii) / MYR_PER_PC_PER_KMS
 
 
 def analyse_gas(snapshot, center, *, cell_mass="auto", **context):
@@ -368,43 +375,73 @@ AMBIENT_DEPTH = 10.0
 _MIN_SHELL_ELEMENTS = 10
 
 
-def density_contrast(r, density, radii, *, width=0.2, outer=AMBIENT_OUTER):
+class ShellDensities:
+    """The local densities of gas elements sorted by radius, for the median density of
+    any shell in O(log n) plus its size (one sort of the elements serves every shell).
+
+    Parameters
+    ----------
+    r : (n,) float
+        Radii of the elements, pc.
+    density : (n,) float
+        Their local densities, Msun/pc^3.
+    """
+
+    def __init__(self, r, density):
+        order = np.argsort(r, kind="stable")
+        self.r = np.asarray(r, dtype=float)[order]
+        self.density = np.asarray(density, dtype=float)[order]
+
+    @property
+    def r_max(self):
+        """The largest radius, pc."""
+        return float(self.r[-1]) if len(self.r) else 0.0
+
+    def median(self, centres, half_widths):
+        """Median density of the elements with |r - centre| < half_width, per shell (NaN
+        where a shell holds fewer than 10 elements)."""
+        centres = np.asarray(centres, dtype=float)
+        lo = np.searchsorted(self.r, centres - half_widths, side="right")
+        hi = np.searchsorted(self.r, centres + half_widths, side="left")
+        out = np.full(len(centres), np.nan)
+        for k, (a, b) in enumerate(zip(lo, hi, strict=True)):
+            if b - a >= _MIN_SHELL_ELEMENTS:
+                out[k] = np.median(self.density[a:b])
+        return out
+
+
+def density_contrast(shells, radii, *, width=0.2, outer=AMBIENT_OUTER):
     """rho(R) / rho(outer R) for each of ``radii``: the median local density of the gas
     elements within width R / 2 of R over that of those within width outer R / 2 of
-    outer R (NaN where either shell holds fewer than 10 elements). Near 1 in a medium of
-    constant density; outer^n for rho ~ r^-n."""
-    out = np.full(len(radii), np.nan)
-    for k, big_r in enumerate(np.asarray(radii, dtype=float)):
-        inner = density[np.abs(r - big_r) < 0.5 * width * big_r]
-        outer_shell = density[np.abs(r - outer * big_r) < 0.5 * width * outer * big_r]
-        if min(len(inner), len(outer_shell)) >= _MIN_SHELL_ELEMENTS:
-            out[k] = np.median(inner) / np.median(outer_shell)
-    return out
+    outer R (``shells``: a :class:`ShellDensities`; NaN where either shell holds fewer
+    than 10 elements). Near 1 in a medium of constant density; outer^n for
+    rho ~ r^-n."""
+    radii = np.asarray(radii, dtype=float)
+    inner = shells.median(radii, 0.5 * width * radii)
+    far = shells.median(outer * radii, 0.5 * width * outer * radii)
+    return inner / far
 
 
-def in_ambient(r, density, radii, cloud_density, *, contrast=DEFAULT_AMBIENT_CONTRAST):
+def in_ambient(shells, radii, cloud_density, *, contrast=DEFAULT_AMBIENT_CONTRAST):
     """(m,) bool: which ``radii`` lie in the ambient medium about the cloud: the density
     there falls by less than ``contrast`` out to :data:`AMBIENT_OUTER` times the radius
     (:func:`density_contrast`) and lies :data:`AMBIENT_DEPTH` times or more below
-    ``cloud_density`` (Msun/pc^3)."""
+    ``cloud_density`` (Msun/pc^3). ``shells``: a :class:`ShellDensities`."""
     radii = np.asarray(radii, dtype=float)
-    c = density_contrast(r, density, radii)
-    level = np.full(len(radii), np.nan)
-    for k, big_r in enumerate(radii):
-        shell = density[np.abs(r - big_r) < 0.1 * big_r]
-        if len(shell) >= _MIN_SHELL_ELEMENTS:
-            level[k] = np.median(shell)
-    return (c < contrast) & (level * AMBIENT_DEPTH < cloud_density)
+    c = density_contrast(shells, radii)
+    level = shells.median(radii, 0.1 * radii)
+    with np.errstate(invalid="ignore"):
+        return (c < contrast) & (level * AMBIENT_DEPTH < cloud_density)
 
 
-def ambient_radius(r, density, start, cloud_density, *, contrast=DEFAULT_AMBIENT_CONTRAST, n=48):
+def ambient_radius(shells, start, cloud_density, *, contrast=DEFAULT_AMBIENT_CONTRAST, n=48):
     """The smallest radius >= ``start`` (pc) in the ambient medium (:func:`in_ambient`):
     where the cloud's own profile ends; NaN when the gas has no ambient medium."""
-    r_max = float(np.max(r)) / AMBIENT_OUTER
+    r_max = shells.r_max / AMBIENT_OUTER
     if not r_max > start > 0:
         return np.nan
     grid = np.geomspace(start, r_max, n)
-    hit = np.flatnonzero(in_ambient(r, density, grid, cloud_density, contrast=contrast))
+    hit = np.flatnonzero(in_ambient(shells, grid, cloud_density, contrast=contrast))
     return float(grid[hit[0]]) if len(hit) else np.nan
 
 
@@ -429,8 +466,10 @@ def onset_from_arrays(arrays, options, path):
     else:
         enclosed0 = spread_enclosed(r, m, h, radii)
     r_pl0, amp = fit_onset_radius(radii, enclosed0, onset_residual=options.onset_residual)
-    cloud = float(np.median(density_all[r_all <= r_cal])) if np.any(r_all <= r_cal) else np.nan
-    ambient = in_ambient(r_all, density_all, radii, cloud, contrast=options.ambient_contrast)
+    shells = ShellDensities(r_all, density_all)
+    inside = np.searchsorted(shells.r, r_cal, side="right")
+    cloud = float(np.median(shells.density[:inside])) if inside else np.nan
+    ambient = in_ambient(shells, radii, cloud, contrast=options.ambient_contrast)
     return {
         "radii": radii,
         "r_cal": np.float64(r_cal),
@@ -440,8 +479,6 @@ def onset_from_arrays(arrays, options, path):
         "total_mass": np.float64(m.sum()),
         "in_ambient": ambient,
         "ambient_radius": np.float64(
-            ambient_radius(
-                r_all, density_all, float(r_cal), cloud, contrast=options.ambient_contrast
-            )
+            ambient_radius(shells, float(r_cal), cloud, contrast=options.ambient_contrast)
         ),
     }
