@@ -1,7 +1,7 @@
 """Coverage of the bootstrap's 68% intervals over many seeded synthetic series, and the
 stability of the interval ends against the number of resamples.
 
-Coverage: for each seed, one synthetic series (:mod:`dcaf_extract.bootstrap_calibration`:
+Coverage: for each seed, one synthetic series (:mod:`dcaf_extract.bootstrap.calibration`:
 ideal ones in memory, rough ones written and extracted) is bootstrapped as
 ``dcaf-extract run --bootstrap N`` does; per parameter the script prints the fraction
 of seeds whose interval [16th, 84th percentile] holds the planted value, its binomial
@@ -34,8 +34,8 @@ import time
 
 import numpy as np
 
-from dcaf_extract import bootstrap_calibration as bc
-from dcaf_extract.rough import Roughness
+from dcaf_extract.bootstrap import calibration as bc
+from dcaf_extract.synthetic.rough import Roughness
 
 
 def _coverage(args):
@@ -110,7 +110,7 @@ def _centre_scatter(args):
 
     from dcaf_extract.bootstrap import center_scatter, overdispersion
     from dcaf_extract.pipeline import run_extraction
-    from dcaf_extract.series import SnapshotSeries
+    from dcaf_extract.snapshot.series import SnapshotSeries
     from dcaf_extract.synthetic import StarFormation, benchmark_gas, default_times, write_series
 
     gas = benchmark_gas()
@@ -163,7 +163,7 @@ def main():
         type=int,
         default=None,
         help="rough generator: cells per side of the fluctuation field's periodic grid "
-        "(default that of dcaf_extract.bootstrap_calibration.rough_series)",
+        "(default that of dcaf_extract.bootstrap.calibration.rough_series)",
     )
     ap.add_argument(
         "--centre-scatter",

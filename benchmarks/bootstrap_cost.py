@@ -38,7 +38,7 @@ _CHILD = """
 import json, shutil, sys, tempfile, time
 from pathlib import Path
 from dcaf_extract.pipeline import ExtractOptions, run_extraction
-from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 
 def main():
@@ -101,11 +101,11 @@ def _per_snapshot_share(n_gas, repeat):
     """(analysis s, bootstrap statistics s) per snapshot of ``n_gas`` particles, in-process."""
     import numpy as np
 
-    from dcaf_extract import plummer
+    from dcaf_extract.analysis.radial_bins import RadialBins
+    from dcaf_extract.analysis.shells import equal_volume_edges
     from dcaf_extract.bootstrap import octant_index
+    from dcaf_extract.models import plummer
     from dcaf_extract.pipeline import analyse_gas_arrays
-    from dcaf_extract.radial_bins import RadialBins
-    from dcaf_extract.shells import equal_volume_edges
 
     rng = np.random.default_rng(0)
     x = plummer.sample_positions(n_gas, 1.0, rng)

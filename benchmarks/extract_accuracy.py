@@ -18,7 +18,7 @@ import numpy as np
 
 from dcaf_extract import tables
 from dcaf_extract.cli import main as extract_main
-from dcaf_extract.gasmodel import TwoPhaseGasModel
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 from dcaf_extract.synthetic import StarFormation, write_series
 
 T0, DT = 0.5, 0.2

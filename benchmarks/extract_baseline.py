@@ -44,10 +44,10 @@ import h5py
 import numpy as np
 from plain_extraction import bare_read, bare_torch_read, plain_torch_work, plain_work
 
-from dcaf_extract.gasmodel import TwoPhaseGasModel
+from dcaf_extract.analysis.shells import equal_volume_edges
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 from dcaf_extract.pipeline import ExtractOptions, run_extraction
-from dcaf_extract.series import SnapshotSeries
-from dcaf_extract.shells import equal_volume_edges
+from dcaf_extract.snapshot.series import SnapshotSeries
 from dcaf_extract.synthetic import StarFormation, write_series
 
 GAS = TwoPhaseGasModel(M0=4000.0, R_pl0=1.5, t_ge=2.5, F_ret_max=2.5, t_exp=1.2, t0=0.5)
@@ -114,8 +114,8 @@ def onset_context(directory, center="auto"):
 
 def check_same_outputs(directory, ctx):
     """The plain script's outputs against the extraction's, on one snapshot (rel. diff)."""
+    from dcaf_extract.analysis.region import analysis_center
     from dcaf_extract.pipeline import analyse_gas, gas_fields_needed, star_records
-    from dcaf_extract.region import analysis_center
 
     series = SnapshotSeries.open(directory)
     i = len(series) - 1

@@ -3,7 +3,7 @@
 Writes rough STARFORGE series (the test series of tests/extract/analysis/test_rough.py,
 every third snapshot) for each profile and seed, and in every snapshot compares the
 planted cloud centre with: the domain centre; the centre of mass of all gas; and the
-shrinking sphere (:func:`dcaf_extract.region.shrinking_sphere_center`) for several
+shrinking sphere (:func:`dcaf_extract.analysis.region.shrinking_sphere_center`) for several
 radius factors and stopping mass fractions. ``--ambient`` adds a uniform medium filling
 the box, that fraction of the cloud's mass, as equal-mass particles (a STARFORGE box
 holds one; the synthetic writer does not). Prints the median, 90th percentile and
@@ -25,11 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from dcaf_extract.gasmodel import TwoPhaseGasModel
+from dcaf_extract.analysis.region import analysis_center, shrinking_sphere_center
+from dcaf_extract.analysis.retention import radii_about
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 from dcaf_extract.pipeline import ExtractOptions, analyse_gas, run_extraction, star_records
-from dcaf_extract.region import analysis_center, shrinking_sphere_center
-from dcaf_extract.retention import radii_about
-from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.snapshot.series import SnapshotSeries
 from dcaf_extract.synthetic import StarFormation, write_series
 
 T0, DT = 0.5, 0.25

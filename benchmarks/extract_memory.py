@@ -107,8 +107,8 @@ def _output_bytes(snap):
 
 def _analysis_context():
     """Fixed radii, shells and onset of the synthetic cloud (R_pl0 1.5 pc, region 6 pc)."""
-    from dcaf_extract import plummer
-    from dcaf_extract.shells import equal_volume_edges
+    from dcaf_extract.analysis.shells import equal_volume_edges
+    from dcaf_extract.models import plummer
 
     radii = np.array([0.5, 0.8, 1.2, 1.9, 2.9, 4.2])
     return {
@@ -168,7 +168,7 @@ def child(code, path, engine, what):
 def write_snapshot(code, directory, n_gas, cells_per_scale):
     """One synthetic snapshot with stars; its path."""
     if code == "starforge":
-        from dcaf_extract.gasmodel import TwoPhaseGasModel
+        from dcaf_extract.models.gasmodel import TwoPhaseGasModel
         from dcaf_extract.synthetic import StarFormation, write_series
 
         gas = TwoPhaseGasModel(M0=4000.0, R_pl0=1.5, t_ge=2.5, F_ret_max=2.5, t_exp=1.2, t0=0.5)
@@ -182,9 +182,9 @@ def write_snapshot(code, directory, n_gas, cells_per_scale):
             n_gas=n_gas,
         )
         return s.paths[-1]
-    from dcaf_extract import plummer
+    from dcaf_extract.models import plummer
     from dcaf_extract.snapshot import StarData
-    from dcaf_extract.writers.torch import write_torch_snapshot
+    from dcaf_extract.synthetic.writers.torch import write_torch_snapshot
 
     rng = np.random.default_rng(1)
     n = 1000

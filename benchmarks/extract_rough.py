@@ -4,7 +4,7 @@ For each layout and seed: write the rough series of
 ``tests/extract/analysis/test_rough.py`` (same model, times and sizes unless
 changed here), run ``dcaf-extract run`` on it (``--center``: auto, the default, and
 optionally others), and compare every benchmark.ecsv column with the two planted sets
-of :mod:`dcaf_extract.planted` (``law``: what the generator was given; ``noiseless``:
+of :mod:`dcaf_extract.synthetic.planted` (``law``: what the generator was given; ``noiseless``:
 the method on the generator's exact profile and birth records). Prints one markdown
 table per layout and centre: law, noiseless, recovered (median over seeds) and the
 largest |recovered / noiseless - 1| (or |recovered - noiseless| for t_ge, in Myr), and
@@ -29,10 +29,10 @@ import numpy as np
 
 from dcaf_extract import tables
 from dcaf_extract.cli import main as extract_main
-from dcaf_extract.clouds import cloud_profile
-from dcaf_extract.gasmodel import TwoPhaseGasModel
-from dcaf_extract.rough import Roughness
+from dcaf_extract.models.clouds import cloud_profile
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 from dcaf_extract.synthetic import StarFormation, write_series
+from dcaf_extract.synthetic.rough import Roughness
 
 # the test series (tests/extract/analysis/test_rough.py)
 T0, DT = 0.5, 0.25

@@ -62,7 +62,7 @@ def run_one(task, outdir):
         time.sleep(0.2)
     wall = time.perf_counter() - t0
     err = proc.stderr.read().decode()[-500:]
-    from dcaf_sim.analysis import analyze_run
+    from dcaf_sim.measure.analysis import analyze_run
 
     a = analyze_run(path).values if proc.returncode == 0 else {}
     return {

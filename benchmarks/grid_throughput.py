@@ -16,7 +16,8 @@ import shutil
 import sys
 from pathlib import Path
 
-from dcaf_sim import engine, grid
+from dcaf_sim import grid
+from dcaf_sim.grid import engine
 
 
 def main(argv=None):

@@ -70,7 +70,7 @@ def corner_tasks(m_star, seeds, t_end, grid_seed=2026):
 
 def measure(path):
     """The analysis values this comparison reports, from one run file."""
-    from dcaf_sim.analysis import analyze_run
+    from dcaf_sim.measure.analysis import analyze_run
 
     a = analyze_run(path)
     v = a.values

@@ -13,7 +13,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from dcaf_extract.region import tracers
+from dcaf_extract.analysis.region import tracers
 
 PC_CM = 3.0856775809623245e18  # the constants unyt (hence the reader) uses
 MSUN_G = 1.98841586e33
@@ -95,9 +95,9 @@ def _plain_center(x, m, shrink=0.7, stop=0.5, sample=20_000):
     of positions ``x`` (n, 3) and masses ``m``: element i kept as a tracer with
     probability p_i = min(1, sample m_i / M), decided by the hash of its position that
     the extraction uses, and counted m_i / p_i (the extraction's block-wise draw,
-    dcaf_extract.region.tracers); spheres shrunk by ``shrink`` until the
+    dcaf_extract.analysis.region.tracers); spheres shrunk by ``shrink`` until the
     next would hold less than ``stop`` of the tracers' mass (the parameters of
-    dcaf_extract.region)."""
+    dcaf_extract.analysis.region)."""
     if len(m) <= sample:
         raise ValueError("the benchmark's snapshots have more elements than tracers")
     keep, w = tracers(x, m, sample)
@@ -161,7 +161,7 @@ def plain_work(path, ctx, *, lookup=False):
 
     ``ctx``: ``radii`` (the fixed retention radii, pc), ``r_cal``, ``edges`` (pc),
     ``r_pl0``, ``enclosed_t0``. ``lookup``: place the radii by a lookup table instead of
-    ``searchsorted`` (the extraction's way, :class:`dcaf_extract.radial_bins.Locator`,
+    ``searchsorted`` (the extraction's way, :class:`dcaf_extract.analysis.radial_bins.Locator`,
     written out here in plain numpy).
     """
     with h5py.File(path, "r") as f:

@@ -92,7 +92,7 @@ if case == "bare":
     result["energy_error"] = abs(e1 / e0 - 1.0)
     result["n"] = len(plan)
 else:
-    from dcaf_sim.runfile import read_run
+    from dcaf_sim.run.runfile import read_run
     t0 = time.perf_counter()
     run_model(cfg, out)
     data = read_run(out)

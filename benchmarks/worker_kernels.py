@@ -26,11 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from dcaf_extract import snapshot_passes
+from dcaf_extract.analysis.shells import equal_volume_edges
 from dcaf_extract.pipeline import ExtractOptions
-from dcaf_extract.series import SnapshotSeries
-from dcaf_extract.shells import equal_volume_edges
-from dcaf_extract.workers import single_thread_blas
+from dcaf_extract.pipeline import passes as snapshot_passes
+from dcaf_extract.pipeline.workers import single_thread_blas
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 _STATE = {}
 

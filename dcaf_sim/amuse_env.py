@@ -66,26 +66,15 @@ def silence_citation_banner():
     TrackLiteratureReferences.suppress_output()
 
 
-def citations(code_classes=None):
-    """The AMUSE literature references (text) for the given community-code classes.
-
-    Parameters
-    ----------
-    code_classes : iterable of classes, optional
-        AMUSE interface classes (e.g. ``ph4Interface``, which carry the
-        references); default: those of every registered integrator
-        (:data:`dcaf_sim.integrators.INTEGRATORS`) whose code is installed. Nothing is
-        started.
-    """
+def citations(interface_modules):
+    """The AMUSE literature references (text) of the community codes whose interfaces are
+    in ``interface_modules`` (module names, e.g. those of every registered integrator:
+    ``dcaf-sim cite``); a module that is not installed is left out. Nothing is started."""
     from amuse.support.literature import TrackLiteratureReferences
 
-    if code_classes is None:
-        from .integrators.base import INTEGRATORS
-
-        modules = [INTEGRATORS[name].interface_module for name in INTEGRATORS]
-        code_classes = [
-            cls for module in modules if module and (cls := _interface_class(module)) is not None
-        ]
+    code_classes = [
+        cls for module in interface_modules if module and (cls := _interface_class(module))
+    ]
     tracker = TrackLiteratureReferences.default()
     for cls in code_classes:
         tracker.register_class(cls)

@@ -9,7 +9,7 @@ declared once, by what uses it.
 import math
 from dataclasses import dataclass, replace
 
-from .timesteps import is_power_of_two
+from dcaf_sim.timesteps import is_power_of_two
 
 __all__ = ["Parameter", "check_values"]
 

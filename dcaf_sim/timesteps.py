@@ -122,7 +122,7 @@ def bridge_step(
 
     Parameters
     ----------
-    background : dcaf_sim.background.Background
+    background : dcaf_sim.gas.background.Background
         Needs mass(t), scale_radius(t), timescale(t) (vectorised) and
         optionally ``breakpoints`` and ``dynamical_time(t)`` (its profile's; else
         the Plummer form :func:`dynamical_time`).

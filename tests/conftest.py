@@ -11,8 +11,6 @@ import os
 import numpy as np
 import pytest
 
-import dcaf_sim.amuse_env  # noqa: F401  (sets OpenMPI's root variables before any worker)
-
 
 @pytest.fixture
 def rng():

@@ -12,7 +12,7 @@ A format module provides
 - ``GAS_ELEMENTS``: ``"particles"`` (point masses: SPH) or ``"cells"`` (volumes with a
   size: AMR grids, moving meshes), or None where each dataset says (then
   ``snapshot.meta["amr"]``); the extraction spreads the masses of cells over their size;
-- ``OPTIONS``: the :meth:`~dcaf_extract.series.SnapshotSeries.open` options its functions
+- ``OPTIONS``: the :meth:`~dcaf_extract.snapshot.series.SnapshotSeries.open` options its functions
   take (of :data:`SERIES_OPTIONS`); the command line refuses the others;
 - ``scan(directory, **options) -> membership.Scan``: the directory's members (every
   entry named like the series' snapshots, good or broken), the entries ignored with
@@ -27,10 +27,14 @@ A format module provides
 
 Format modules are imported when first asked for, so a format whose module (or one of
 whose dependencies) is missing is simply not offered for detection.
+
+May import: ``dcaf_extract.snapshot.data`` and ``.validation`` (what a reader returns
+and checks), ``dcaf_extract.constants``; never the series or anything after it.
 """
 
 import importlib
 import importlib.util
+import inspect
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -77,7 +81,7 @@ STAR_SOURCES = ("particles", "amuse")
 #: What a format module's ``GAS_ELEMENTS`` may say.
 _GAS_ELEMENTS_VALUES = ("particles", "cells", None)
 
-#: The options of :meth:`~dcaf_extract.series.SnapshotSeries.open` a format may take.
+#: The options of :meth:`~dcaf_extract.snapshot.series.SnapshotSeries.open` a format may take.
 SERIES_OPTIONS = ("engine", "field_map", "gas_fields", "index_dir", "star_source")
 
 
@@ -243,18 +247,25 @@ def describe(code):
     }
 
 
+def call_with_options(fn, *args, **options):
+    """Call ``fn`` with the keyword options it accepts (format modules differ)."""
+    params = inspect.signature(fn).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return fn(*args, **options)
+    return fn(*args, **{k: v for k, v in options.items() if k in params})
+
+
 def scan(module, directory, **options):
     """The :class:`~.membership.Scan` of ``directory`` by one format module.
 
     A module's ``scan(directory, **options)`` where it has one (the options it takes
     are passed), else its ``find_snapshots(directory)`` as members (nothing ignored).
     """
-    from ..series import _call
     from .membership import Member, Scan
 
     scanner = getattr(module, "scan", None)
     if scanner is not None:
-        return _call(scanner, Path(directory), **options)
+        return call_with_options(scanner, Path(directory), **options)
     return Scan(module.CODE, members=[Member(p) for p in module.find_snapshots(directory)])
 
 

@@ -28,8 +28,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from dcaf_extract.snapshot.validation import Source, check_gas
+
 from ..snapshot import GasData, SnapshotError, SnapshotValueError
-from ..validation import Source, check_gas
 from .membership import dangling_link, problem_of
 from .yt_support import quiet_yt
 

@@ -6,13 +6,15 @@ metadata); then the stars (``PartType<star_type>``) are read with h5py by both e
 where asked for and present) either straight from the files into preallocated float64
 arrays (``engine="h5py"``) or through yt's frontend for the code (``engine="yt"``, with
 the Header's units as ``unit_base``): the same arrays, bit for bit. Every array is
-checked (:mod:`dcaf_extract.validation`) against the file and dataset it came from.
+checked (:mod:`dcaf_extract.snapshot.validation`) against the file and dataset it came from.
 """
 
 import logging
 from pathlib import Path
 
 import numpy as np
+
+from dcaf_extract.snapshot.validation import check_gas, check_stars, sources_by_rows
 
 from ..snapshot import (
     PRESCRIBED_ATTRIBUTE,
@@ -22,7 +24,6 @@ from ..snapshot import (
     SnapshotValueError,
     StarData,
 )
-from ..validation import check_gas, check_stars, sources_by_rows
 from . import DEFAULT_ENGINE, check_engine
 from .gadget import (
     GAS_TYPE,
@@ -110,7 +111,7 @@ def read_columns(files, group, columns):
 def _star_data(path, files, layout, units, dialect):
     """The stars of every file, D-CAF units (h5py; the same for both engines).
 
-    Checked by :func:`dcaf_extract.validation.check_stars` against the files' datasets.
+    Checked by :func:`dcaf_extract.snapshot.validation.check_stars` against the files' datasets.
     """
     if not layout.n_stars:
         return StarData.empty()

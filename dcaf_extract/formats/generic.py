@@ -27,8 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
+from dcaf_extract.snapshot.validation import Source, check_gas, check_stars
+
 from ..snapshot import GasData, Snapshot, SnapshotError, SnapshotValueError, StarData
-from ..validation import Source, check_gas, check_stars
 from .field_map import OPERATORS, FieldMap, load_field_map
 from .membership import Ignored, dangling_link, group_by_pattern, name_pattern
 from .yt_support import quiet_yt
@@ -60,7 +61,7 @@ CODE = "yt"
 #: Grid or particles, whatever the dataset is: each snapshot says (``meta["amr"]``).
 GAS_ELEMENTS = None
 
-#: The :meth:`~dcaf_extract.series.SnapshotSeries.open` options this reader takes.
+#: The :meth:`~dcaf_extract.snapshot.series.SnapshotSeries.open` options this reader takes.
 OPTIONS = ("field_map", "index_dir")
 
 #: the FieldMap key giving the unit of a field yt leaves dimensionless, by target unit

@@ -69,7 +69,7 @@ CODE = "starforge"
 #: The gas is SPH particles (point masses).
 GAS_ELEMENTS = "particles"
 
-#: The :meth:`~dcaf_extract.series.SnapshotSeries.open` options this reader takes.
+#: The :meth:`~dcaf_extract.snapshot.series.SnapshotSeries.open` options this reader takes.
 OPTIONS = ("engine", "gas_fields", "index_dir")
 
 #: The header entry a snapshot's time is read from (named in errors).

@@ -14,7 +14,7 @@ position = cell centre, mass = ``dens`` x cell volume, density ``dens``, potenti
 
 Stars: FLASH particles with ``csgm == 0``; sinks (``csgm != 0``) go to ``Snapshot.sinks``.
 ``star_source="amuse"`` takes the stars from ``stars{NNNN}.amuse`` instead (AMUSE store
-v2, read with h5py by :mod:`dcaf_extract.amuse_store`); their formation times are taken
+v2, read with h5py by :mod:`dcaf_extract.formats.amuse_store`); their formation times are taken
 from the particle file by tag where it has them (NaN otherwise).
 
 Which files make a series (:func:`scan`): every plot file is a snapshot (without any,
@@ -32,7 +32,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ..amuse_store import read_stars as read_amuse_stars
+from dcaf_extract.formats.amuse_store import read_stars as read_amuse_stars
+from dcaf_extract.snapshot.validation import Source, check_stars
+
 from ..snapshot import (
     PRESCRIBED_ATTRIBUTE,
     GasData,
@@ -41,7 +43,6 @@ from ..snapshot import (
     SnapshotValueError,
     StarData,
 )
-from ..validation import Source, check_stars
 from . import DEFAULT_ENGINE, STAR_SOURCES, check_engine, flash
 from .flash import (
     AUTO,
@@ -92,7 +93,7 @@ CODE = "torch"
 #: The gas is the leaf cells of the AMR grid (volumes: masses spread over the cell size).
 GAS_ELEMENTS = "cells"
 
-#: The :meth:`~dcaf_extract.series.SnapshotSeries.open` options this reader takes.
+#: The :meth:`~dcaf_extract.snapshot.series.SnapshotSeries.open` options this reader takes.
 OPTIONS = ("engine", "star_source")
 
 
@@ -289,7 +290,7 @@ def _particles(fields, path):
     """Stars (csgm == 0) and sinks from FLASH particle columns (cgs), sorted by tag.
 
     Every particle (stars and sinks: FLASH tags are unique over both) is checked by
-    :func:`dcaf_extract.validation.check_stars` against its row of ``tracer particles``.
+    :func:`dcaf_extract.snapshot.validation.check_stars` against its row of ``tracer particles``.
     """
     if fields is None:
         return StarData.empty(), StarData.empty(), {}
@@ -557,7 +558,7 @@ def read_snapshot(
         The plot file's particle file; None: the plot file has none and holds no stars
         or sinks (FLASH before the run's first particle). Default :data:`AUTO`: the
         particle file at the plot file's time (same output number first), an error if
-        there is none. :class:`~dcaf_extract.series.SnapshotSeries` passes each plot file
+        there is none. :class:`~dcaf_extract.snapshot.series.SnapshotSeries` passes each plot file
         the one its scan paired it with (:func:`scan`).
     with_bgpt : bool
         Also return the stellar potential on the grid, ``meta["bgpt"]`` ((km/s)^2).

@@ -32,6 +32,8 @@ Where the extraction was bootstrapped (``dcaf-extract run --bootstrap N``:
 docs/method.md section 1.7), each figure also shades the 68% intervals: of the
 measured retention and of the reconstructed and model curves (Fig. 1), of the
 Plummer fits (Figs. 2 and 3). :func:`model_band` computes such a band.
+
+May import: ``tables``, ``models``, ``fits``.
 """
 
 from .bands import model_band

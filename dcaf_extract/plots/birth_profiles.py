@@ -7,7 +7,8 @@ bootstrap bands where there are some).
 
 import numpy as np
 
-from .. import plummer
+from dcaf_extract.models import plummer
+
 from .bands import model_band, table_rows
 from .load import as_runs
 from .style import BAND_ALPHA, LABELS, new_figure, positive, time_colors

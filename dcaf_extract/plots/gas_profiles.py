@@ -7,7 +7,8 @@ fit (with its bootstrap band where there is one), grey the stellar density.
 
 import numpy as np
 
-from .. import plummer
+from dcaf_extract.models import plummer
+
 from .bands import model_band
 from .load import as_runs
 from .style import BAND_ALPHA, LABELS, new_figure, positive, time_colors

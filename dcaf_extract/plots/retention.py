@@ -8,7 +8,8 @@ repeated faintly in the other panels; where the extraction was bootstrapped, the
 
 import numpy as np
 
-from .. import plummer
+from dcaf_extract.models import plummer
+
 from .bands import model_band, table_rows
 from .load import as_runs
 from .style import BAND_ALPHA, LABELS, fraction_colors, new_figure
@@ -88,8 +89,8 @@ def _retention_bands(run):
     resample (``bootstrap_gas`` with ``bootstrap``: S g(r; R_pl) / g(r; R_pl0)); F_ret_model
     from each resample's two-phase model (``bootstrap``).
     """
-    from ..gasfit import model_retention
-    from ..gasmodel import TwoPhaseGasModel
+    from dcaf_extract.fits.gasfit import model_retention
+    from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 
     ret = run["retention"]
     out = {}

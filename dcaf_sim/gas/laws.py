@@ -3,14 +3,14 @@
 A :class:`TimeLaw` says how the mass and the scale radius of the gas profile
 change on the run clock (t = 0 is t0, the first star's birth; Myr); combined
 with a radial profile (:mod:`dcaf_sim.gas.profiles`) it is a background
-(:class:`dcaf_sim.background.Background`). Laws here:
+(:class:`dcaf_sim.gas.background.Background`). Laws here:
 
 - :class:`StaticLaw` ("static"): constant M0 and R_pl0 (validation (b)).
 - :class:`DecayingLaw` ("decaying"): M0 exp(-(t - t_ge) / tau_M) after t_ge at fixed
   R_pl0 (Baumgardt & Kroupa 2007); tau_M = 0 removes the gas at once (M0 up to and
   including t_ge, 0 right after).
 - :class:`TwoPhaseLaw` ("parameterized"): the two-phase law of docs/method.md
-  section 1.4 (:class:`dcaf_extract.gasmodel.TwoPhaseGasModel`).
+  section 1.4 (:class:`dcaf_extract.models.gasmodel.TwoPhaseGasModel`).
 - :class:`~dcaf_sim.gas.tabulated.TabulatedLaw` ("tabulated"): a gas table, continued
   past its end by the series' fitted two-phase law.
 
@@ -24,11 +24,18 @@ import math
 
 import numpy as np
 
-from dcaf_extract.gasmodel import TwoPhaseGasModel
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 
 from .schema import check_values, gas_parameter
 
-__all__ = ["TimeLaw", "StaticLaw", "DecayingLaw", "TwoPhaseLaw", "scalar_or_array"]
+__all__ = [
+    "TimeLaw",
+    "StaticLaw",
+    "DecayingLaw",
+    "TwoPhaseLaw",
+    "laws_from_extraction",
+    "scalar_or_array",
+]
 
 
 def scalar_or_array(value):
@@ -207,7 +214,7 @@ class TwoPhaseLaw(TimeLaw):
 
     Keywords M0 (Msun), R_pl0 (pc), t_ge (Myr since t0), F_ret_max, t_exp (Myr),
     f_cal (default 0.1), Mdot (Msun/Myr, default 0). :meth:`from_two_phase` takes a
-    :class:`~dcaf_extract.gasmodel.TwoPhaseGasModel` on its own clock (run time t
+    :class:`~dcaf_extract.models.gasmodel.TwoPhaseGasModel` on its own clock (run time t
     is its time t + t0).
     """
 
@@ -228,7 +235,7 @@ class TwoPhaseLaw(TimeLaw):
 
     @classmethod
     def from_two_phase(cls, two_phase):
-        """From a :class:`~dcaf_extract.gasmodel.TwoPhaseGasModel` (any t0)."""
+        """From a :class:`~dcaf_extract.models.gasmodel.TwoPhaseGasModel` (any t0)."""
         if not isinstance(two_phase, TwoPhaseGasModel):
             raise ValueError(f"expected a TwoPhaseGasModel, got {type(two_phase).__name__}")
         law = cls.__new__(cls)
@@ -291,3 +298,11 @@ class TwoPhaseLaw(TimeLaw):
         d = self.two_phase.to_dict()
         d["t_ge"] = d["t_ge"] - d["t0"]
         return {p.name: float(d[p.name]) for p in self.parameters}
+
+
+def laws_from_extraction():
+    """The laws a ``dcaf-extract run`` OUTDIR can give (``dcaf-sim run --from-extract --gas``)."""
+    from .registry import LAWS
+
+    base = TimeLaw.from_extraction.__func__
+    return tuple(n for n in LAWS.names() if LAWS[n].from_extraction.__func__ is not base)

@@ -3,7 +3,7 @@
 A :class:`RadialProfile` is a homologous family of spherical density profiles
 about the origin, fixed by a total mass M (Msun) and a scale radius a (pc):
 rho(r; M, a) = M / a^3 f(r / a). A time law (:mod:`dcaf_sim.gas.laws`) gives
-M(t) and a(t); :class:`dcaf_sim.background.Background` combines the two.
+M(t) and a(t); :class:`dcaf_sim.gas.background.Background` combines the two.
 
 A subclass defines :meth:`~RadialProfile.density`,
 :meth:`~RadialProfile.enclosed_mass` and :meth:`~RadialProfile.potential`;
@@ -29,10 +29,10 @@ import math
 
 import numpy as np
 
-from dcaf_extract import plummer
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN
+from dcaf_extract.models import plummer
+from dcaf_sim.timesteps import dynamical_time
 
-from ..timesteps import dynamical_time
 from .schema import check_values
 
 __all__ = ["RadialProfile", "Plummer", "G"]

@@ -8,7 +8,7 @@ one line in :data:`LAWS` (docs/design.md shows both).
 
 from ..registry import Registry
 
-__all__ = ["PROFILES", "LAWS", "DEFAULT_PROFILE", "laws_from_extraction"]
+__all__ = ["PROFILES", "LAWS", "DEFAULT_PROFILE"]
 
 #: radial profiles of the gas: ``[gas] profile`` -> class
 PROFILES = Registry("gas profile", {"plummer": "dcaf_sim.gas.profiles:Plummer"})
@@ -26,11 +26,3 @@ LAWS = Registry(
 
 #: the profile of a ``[gas]`` table that names none (the paper's)
 DEFAULT_PROFILE = "plummer"
-
-
-def laws_from_extraction():
-    """The laws a ``dcaf-extract run`` OUTDIR can give (``dcaf-sim run --from-extract --gas``)."""
-    from .laws import TimeLaw
-
-    base = TimeLaw.from_extraction.__func__
-    return tuple(n for n in LAWS.names() if LAWS[n].from_extraction.__func__ is not base)

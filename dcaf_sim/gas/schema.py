@@ -16,7 +16,8 @@ for ``law``, ``after = "model"`` for ``after = "parameterized"``), so run files
 made before the renaming resume.
 """
 
-from ..parameters import Parameter, check_values
+from dcaf_sim.parameters import Parameter, check_values
+
 from .registry import DEFAULT_PROFILE, LAWS, PROFILES
 
 __all__ = [

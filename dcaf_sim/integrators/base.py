@@ -48,7 +48,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..parameters import Parameter
+from dcaf_sim.parameters import Parameter
+
 from ..registry import Registry
 
 __all__ = [

@@ -56,7 +56,8 @@ import os
 
 import numpy as np
 
-from ..parameters import Parameter
+from dcaf_sim.parameters import Parameter
+
 from .base import Integrator, softening_option
 
 __all__ = [

@@ -39,8 +39,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from dcaf_extract.constants import MYR_PER_PC_PER_KMS
-
-from ..timesteps import G_PC3_PER_MSUN_MYR2, check_power_of_two, floor_power_of_two
+from dcaf_sim.timesteps import G_PC3_PER_MSUN_MYR2, check_power_of_two, floor_power_of_two
 
 __all__ = [
     "PetarParameters",

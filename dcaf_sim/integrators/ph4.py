@@ -16,7 +16,8 @@ Settings (docs/method.md section 2.3.3):
   default, which its parameter reports as 0 until the first commit).
 """
 
-from ..parameters import Parameter
+from dcaf_sim.parameters import Parameter
+
 from .base import Integrator, softening_option
 
 __all__ = [

@@ -32,6 +32,8 @@ benchmark (MHD reference) models as filled stars in the parameter space;
 elsewhere colours code the SFE, markers the gas-expulsion timescale t_exp/t_ff
 and line styles connect families of equal F_ret,max (Fig. 6: colours F_ret,max,
 line styles t_exp/t_ff, as its caption says). Units: pc, Myr, km/s, Msun, pc^-3.
+
+May import: ``measure``, ``grid.tables``, ``run.runfile``, ``dcaf_extract.plots``.
 """
 
 from dcaf_extract.plots.style import (

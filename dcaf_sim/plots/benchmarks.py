@@ -94,7 +94,7 @@ def plot_benchmark_runs(
         75 %). Bottom: R_h (pc) against t per run (label = run label), the
         reference radii as grey horizontal lines with the same styles.
     """
-    from dcaf_extract.plummer import lagrangian_radius
+    from dcaf_extract.models.plummer import lagrangian_radius
 
     if isinstance(runs, str | Path) or (isinstance(runs, Mapping) and "values" in runs):
         runs = {Path(runs).stem if isinstance(runs, str | Path) else runs["label"]: runs}

@@ -4,7 +4,7 @@
 - :func:`load_grid` (a ``dcaf-sim grid`` OUTDIR: ``grid_results.ecsv``,
   ``grid_summary.ecsv`` and the per-realization time series of the
   ``<realization>.json`` analysis caches beside the run files),
-- :func:`load_run` (one RUN.h5 with its :func:`dcaf_sim.analysis.analyze_run`
+- :func:`load_run` (one RUN.h5 with its :func:`dcaf_sim.measure.analysis.analyze_run`
   measurements and background),
 - :func:`load_original_half_mass_radius` (R_h(t) of the stars of an MHD
   snapshot series, for Fig. 5),
@@ -116,7 +116,7 @@ def load_grid(outdir, *, series=True):
             except ValueError:
                 log.warning("%s: unreadable analysis cache; analysing the run", cache)
         if run_path.is_file():
-            from ..analysis import analyze_run
+            from dcaf_sim.measure.analysis import analyze_run
 
             out["series"][str(rel)] = {
                 k: np.asarray(v, dtype=float) for k, v in analyze_run(run_path).series.items()
@@ -137,8 +137,8 @@ def load_run(path, *, label=None, **analysis_options):
         measurements), ``model``, ``config``, ``background`` (the background
         object: ``enclosed_mass(r, t)``...).
     """
-    from ..analysis import analyze_run
-    from ..runfile import read_run
+    from dcaf_sim.measure.analysis import analyze_run
+    from dcaf_sim.run.runfile import read_run
 
     path = Path(path)
     if not path.is_file():
@@ -163,16 +163,16 @@ def load_original_half_mass_radius(
     """R_h(t) of the stars of an MHD snapshot series (the "original" curve of Fig. 5).
 
     Each snapshot from t0 on is read once (through
-    :class:`dcaf_extract.series.SnapshotSeries`, its stars-only read where it has one);
+    :class:`dcaf_extract.snapshot.series.SnapshotSeries`, its stars-only read where it has one);
     R_h is the half-mass radius about the density centre
-    (:func:`dcaf_sim.analysis.measure_snapshot`), NaN below ``min_stars`` stars.
+    (:func:`dcaf_sim.measure.analysis.measure_snapshot`), NaN below ``min_stars`` stars.
 
     Parameters
     ----------
     directory : path-like
         The snapshot directory of one run.
     code, center, star_source
-        As for :meth:`dcaf_extract.series.SnapshotSeries.open`.
+        As for :meth:`dcaf_extract.snapshot.series.SnapshotSeries.open`.
     min_stars : int
 
     Returns
@@ -180,9 +180,8 @@ def load_original_half_mass_radius(
     dict
         ``t`` (Myr since t0), ``R_h`` (pc), ``n_stars``.
     """
-    from dcaf_extract.series import SnapshotSeries
-
-    from ..analysis import measure_snapshot
+    from dcaf_extract.snapshot.series import SnapshotSeries
+    from dcaf_sim.measure.analysis import measure_snapshot
 
     series = SnapshotSeries.open(directory, code=code, center=center, star_source=star_source)
     t0 = series.t0_myr
@@ -281,7 +280,7 @@ def model_series(grid, key="R_h_pc", *, time_key="times_myr"):
     ----------
     grid : path or load_grid dict (with ``series``)
     key : str
-        A series of :class:`dcaf_sim.analysis.RunAnalysis` (R_h_pc, v_R_kms...).
+        A series of :class:`dcaf_sim.measure.analysis.RunAnalysis` (R_h_pc, v_R_kms...).
 
     Returns
     -------

@@ -1,8 +1,8 @@
 """The figure of the mock observation: observed against true diagnostics through time.
 
 Reads the table ``dcaf-sim analyze RUN.h5 --observe`` writes
-(:func:`dcaf_sim.observe_run.write_observed_table`) or takes an
-:class:`dcaf_sim.observe_run.ObservedRun`; returns a new
+(:func:`dcaf_sim.observe.run.write_observed_table`) or takes an
+:class:`dcaf_sim.observe.run.ObservedRun`; returns a new
 :class:`matplotlib.figure.Figure` (no pyplot, no global state).
 Units: pc, km/s, Myr.
 """
@@ -84,7 +84,7 @@ _STYLE = {
 def observed_columns(source):
     """dict column -> numpy array from a path, an astropy Table or an ObservedRun."""
     if isinstance(source, str | Path):
-        from ..observe_run import read_observed_table
+        from dcaf_sim.observe.run import read_observed_table
 
         source = read_observed_table(source)
     if hasattr(source, "columns") and isinstance(source.columns, dict):

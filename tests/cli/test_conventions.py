@@ -9,8 +9,8 @@ import subprocess
 import pytest
 
 from dcaf_extract import cli as extract_cli
-from dcaf_extract.cli_base import PROGRESS_FLAGS, HelpFormatter
-from dcaf_extract.progress import Progress
+from dcaf_extract.cli.base import PROGRESS_FLAGS, HelpFormatter
+from dcaf_extract.pipeline.progress import Progress
 from dcaf_sim import cli as sim_cli
 
 from .conftest import BIN, cli

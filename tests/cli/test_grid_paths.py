@@ -6,11 +6,11 @@ from pathlib import Path
 import numpy as np
 
 from dcaf_extract import tables
-from dcaf_extract.schema import INTERVAL_PARAMETERS
+from dcaf_extract.tables.schema import INTERVAL_PARAMETERS
 from dcaf_sim.config import RunConfig
+from dcaf_sim.config.paths import relative_sources
 from dcaf_sim.grid import load_grid
-from dcaf_sim.paths import relative_sources
-from dcaf_sim.resume import check_resumable
+from dcaf_sim.run.resume import check_resumable
 
 from .conftest import cli, write_extraction
 

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dcaf_extract import jsonout
-from dcaf_sim import runfile
-from dcaf_sim.demo import write_summary
+from dcaf_extract.cli import jsonout
+from dcaf_sim.cli.demo import write_summary
+from dcaf_sim.run import runfile
 
 from .conftest import cli
 

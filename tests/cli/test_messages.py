@@ -104,7 +104,7 @@ def test_an_error_of_several_lines_is_printed_as_one(capsys):
     """A library's message with line breaks (yt's 'Did you mean:' list) stays one line."""
     import argparse
 
-    from dcaf_extract import cli_base
+    from dcaf_extract.cli import base as cli_base
 
     def fail(_args):
         raise ValueError("snap_000: field ('gas', 'Densty') cannot be read (Did you mean:\n"

@@ -3,7 +3,7 @@
 import pytest
 
 from dcaf_sim.integrators.petar import petar_available
-from dcaf_sim.runfile import read_run
+from dcaf_sim.run.runfile import read_run
 
 from .conftest import cli
 

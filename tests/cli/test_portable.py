@@ -6,9 +6,9 @@ import subprocess
 import pytest
 
 from dcaf_sim.config import load_config
-from dcaf_sim.engine import is_complete
+from dcaf_sim.grid.engine import is_complete
 from dcaf_sim.run import run_model
-from dcaf_sim.runfile import read_run
+from dcaf_sim.run.runfile import read_run
 
 from .conftest import cli, write_extraction
 

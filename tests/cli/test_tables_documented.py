@@ -11,9 +11,11 @@ import numpy as np
 import pytest
 from astropy.table import Table
 
-from dcaf_extract import schema
-from dcaf_sim import grid_tables, observe_run, runfile
-from dcaf_sim.analysis import COLUMNS
+from dcaf_extract.tables import schema
+from dcaf_sim.grid import tables as grid_tables
+from dcaf_sim.measure.analysis import COLUMNS
+from dcaf_sim.observe import run as observe_run
+from dcaf_sim.run import runfile
 
 from .conftest import cli
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer
-from dcaf_extract.gasmodel import TwoPhaseGasModel
+from dcaf_extract.models import plummer
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 
 
 def model(**kw):
@@ -54,7 +54,7 @@ def test_bad_parameters_are_named(field, value, message):
 def test_long_after_expulsion_the_cloud_is_gone_without_overflow():
     import warnings
 
-    from dcaf_sim.background import ParameterizedPlummer
+    from dcaf_sim.gas.background import ParameterizedPlummer
 
     bg = ParameterizedPlummer.from_parameters(
         M0=20000, R_pl0=1.6, t_ge=0.5, F_ret_max=4.0, t_exp=0.05

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from dcaf_extract import plummer
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN as G
+from dcaf_extract.models import plummer
 
 
 def test_density_integrates_to_enclosed_mass():

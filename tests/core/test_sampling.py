@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dcaf_extract import sampling
+from dcaf_extract.models import sampling
 
 
 def test_kroupa_masses_stay_in_range_and_have_the_right_slopes(rng):

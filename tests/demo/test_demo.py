@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from dcaf_extract.births import free_fall_time
-from dcaf_sim.demo import DemoSettings, run_demo
+from dcaf_extract.fits.births import free_fall_time
+from dcaf_sim.cli.demo import DemoSettings, run_demo
 
 #: Relative tolerances of the recovered parameters at the test's size (4000 gas
 #: particles, 12 snapshots, 150 Msun of stars): about three times the scatter measured

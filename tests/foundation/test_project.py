@@ -59,7 +59,7 @@ def _readme_paper():
 
 @pytest.mark.amuse
 def test_cite_prints_references_once_and_exit_is_quiet():
-    from dcaf_sim.commands.cite import DCAF_PAPER
+    from dcaf_sim.cli.commands.cite import DCAF_PAPER
 
     out = subprocess.run([BIN / "dcaf-sim", "cite"], capture_output=True, text=True, check=True)
     assert DCAF_PAPER == _readme_paper()

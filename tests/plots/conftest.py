@@ -14,7 +14,7 @@ import warnings
 import matplotlib
 import pytest
 
-from dcaf_extract.quality import FitQualityWarning
+from dcaf_extract.fits.quality import FitQualityWarning
 
 matplotlib.use("Agg")
 
@@ -68,7 +68,7 @@ def extract_data(tmp_path_factory):
     """(paths, synthetic series) with ``snapshots`` and ``extract`` written."""
     from dcaf_extract import synthetic
     from dcaf_extract.pipeline import ExtractOptions, run_extraction
-    from dcaf_extract.series import SnapshotSeries
+    from dcaf_extract.snapshot.series import SnapshotSeries
     from dcaf_sim.plots import demo_paths
 
     data = tmp_path_factory.mktemp("demo_output")
@@ -96,10 +96,8 @@ def extract_data(tmp_path_factory):
 @pytest.fixture(scope="session")
 def demo_data(extract_data):
     """``paths`` of :data:`DEMO_LAYOUT`, everything written (needs the ph4 worker)."""
-    import dcaf_sim.amuse_env  # noqa: F401
-    from dcaf_sim import engine
     from dcaf_sim.config import RunConfig, config_from_extract
-    from dcaf_sim.grid import grid_from_dict
+    from dcaf_sim.grid import engine, grid_from_dict
     from dcaf_sim.run import run_model
 
     paths, _series = extract_data

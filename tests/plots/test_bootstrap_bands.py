@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from dcaf_extract import plots, plummer
+from dcaf_extract import plots
+from dcaf_extract.models import plummer
 
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from dcaf_extract import plots, plummer, tables
-from dcaf_extract.sampling import dispersion_profile
+from dcaf_extract import plots, tables
+from dcaf_extract.models import plummer
+from dcaf_extract.models.sampling import dispersion_profile
 
 
 def _by_label(ax, label):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from dcaf_extract.plummer import lagrangian_radius
+from dcaf_extract.models.plummer import lagrangian_radius
 from dcaf_extract.tables import read_benchmark
 from dcaf_sim import plots
 from dcaf_sim.plots.load import nan_mean_std
@@ -111,7 +111,7 @@ def test_benchmark_runs(runs, demo_data, extract_data):
     original = plots.load_original_half_mass_radius(demo_data["snapshots"])
     # the original curve: R_h of the stars the synthetic writer put in each snapshot
     from dcaf_extract.synthetic import stars_at
-    from dcaf_sim.analysis import measure_snapshot
+    from dcaf_sim.measure.analysis import measure_snapshot
 
     t0 = series.t0_myr
     np.testing.assert_allclose(original["t"], series.times_myr[series.times_myr >= t0] - t0)

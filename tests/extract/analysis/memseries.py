@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dcaf_extract import plummer, sampling
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN, MYR_PER_PC_PER_KMS
+from dcaf_extract.models import plummer, sampling
 from dcaf_extract.snapshot import GasData, Snapshot, StarData
 
 CENTER = np.array([10.0, 10.0, 10.0])

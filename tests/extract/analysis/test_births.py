@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer, sampling
-from dcaf_extract.births import (
+from dcaf_extract.constants import G_PC_KMS2_PER_MSUN
+from dcaf_extract.fits.births import (
     R_PL0_OVER_R_CL,
     BirthCollector,
     birth_parameters,
@@ -12,7 +12,7 @@ from dcaf_extract.births import (
     fit_plummer_radius,
     free_fall_time,
 )
-from dcaf_extract.constants import G_PC_KMS2_PER_MSUN
+from dcaf_extract.models import plummer, sampling
 
 
 def _births(rng, n, a, sigma0, kappa):

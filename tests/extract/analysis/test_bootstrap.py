@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 from astropy.table import Table
 
-from dcaf_extract import births, gasfit, plummer, tables
 from dcaf_extract import bootstrap as bs
-from dcaf_extract.gasmodel import TwoPhaseGasModel
+from dcaf_extract import tables
+from dcaf_extract.analysis.retention import enclosed_mass
+from dcaf_extract.fits import births, gasfit
+from dcaf_extract.models import plummer
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 from dcaf_extract.pipeline import ExtractOptions, run_extraction
-from dcaf_extract.retention import enclosed_mass
 
 from .memseries import NpzSeries, write_npz_series
 
@@ -18,7 +20,7 @@ from .memseries import NpzSeries, write_npz_series
 # the largest of the snapshots' 90% radii, which noise raises) is said in one warning,
 # tested in test_bootstrap_honest.py; here the intervals themselves are the subject
 pytestmark = pytest.mark.filterwarnings(
-    "ignore:.*bootstrap. the 68% intervals of:dcaf_extract.quality.FitQualityWarning"
+    "ignore:.*bootstrap. the 68% intervals of:dcaf_extract.fits.quality.FitQualityWarning"
 )
 
 T0, DT = 0.5, 0.25
@@ -385,8 +387,8 @@ def test_clumpy_bins_widen_the_draws():
 
 def test_the_per_snapshot_analysis_keeps_the_bootstrap_statistics():
     """analyse_gas_arrays' bins (one search of the elements) are bin_statistics' sums."""
+    from dcaf_extract.analysis.shells import equal_volume_edges
     from dcaf_extract.pipeline import analyse_gas_arrays
-    from dcaf_extract.shells import equal_volume_edges
 
     rng = np.random.default_rng(14)
     x = plummer.sample_positions(30_000, 1.5, rng) + 3.0
@@ -453,8 +455,8 @@ def test_committed_torch_series_get_finite_intervals(fixture, tmp_path):
     ends where the point value is finite, but tau_col's upper end, which is infinite
     when more than 16% of the resamples see no contraction (docs/method.md section
     1.7.4), and finite bands wherever F_ret, R_pl and M_pl are finite."""
-    from dcaf_extract.quality import FitQualityWarning
-    from dcaf_extract.series import SnapshotSeries
+    from dcaf_extract.fits.quality import FitQualityWarning
+    from dcaf_extract.snapshot.series import SnapshotSeries
 
     out = tmp_path / "out"
     # what the sparse fixtures cannot resolve is said (t_exp below their 4-Myr cadence,
@@ -498,7 +500,7 @@ def test_region_radius_draws_are_the_mass_radius_about_the_displaced_centre():
     """Each resample's region radius is the largest over the snapshots of the 90%
     stellar-mass radius about the displaced centre, as region.stellar_mass_radius gives
     it (the snapshots the bound leaves out cannot hold the largest)."""
-    from dcaf_extract.region import region_radius, stellar_mass_radius
+    from dcaf_extract.analysis.region import region_radius, stellar_mass_radius
 
     rng = np.random.default_rng(21)
     positions = [np.zeros((0, 3))]  # a snapshot before the first star

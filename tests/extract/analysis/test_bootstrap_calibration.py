@@ -14,7 +14,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from dcaf_extract import bootstrap_calibration as bc
+from dcaf_extract.bootstrap import calibration as bc
 
 N_SEEDS = 48
 

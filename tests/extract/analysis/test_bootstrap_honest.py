@@ -7,11 +7,14 @@ import warnings
 import numpy as np
 import pytest
 
-from dcaf_extract import births, gasfit, plummer, schema, tables
 from dcaf_extract import bootstrap as bs
-from dcaf_extract.births import BirthRecords
+from dcaf_extract import tables
+from dcaf_extract.analysis.retention import lagrangian_radii
+from dcaf_extract.fits import births, gasfit
+from dcaf_extract.fits.births import BirthRecords
+from dcaf_extract.models import plummer
 from dcaf_extract.pipeline import ExtractOptions, run_extraction
-from dcaf_extract.retention import lagrangian_radii
+from dcaf_extract.tables import schema
 
 from .memseries import NpzSeries, write_npz_series
 
@@ -206,7 +209,7 @@ def test_the_extraction_and_its_identity_resample_agree(tmp_path):
     another order, which can differ in the last bit, and the fits carry that on: here
     the two agree to 1e-16; on the 20 000 particles of test_bootstrap.py's series to
     2e-11 (M0; t_exp 5e-13)."""
-    from dcaf_extract.gasmodel import TwoPhaseGasModel
+    from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 
     t0 = 0.5
     gas = TwoPhaseGasModel(M0=3000.0, R_pl0=1.5, t_ge=t0 + 1.0, F_ret_max=1.8, t_exp=1.0, t0=t0)

@@ -3,16 +3,17 @@
 import numpy as np
 import pytest
 
-from dcaf_extract import clouds, region
-from dcaf_extract.commands.run import parse_center
-from dcaf_extract.pipeline import ExtractOptions
-from dcaf_extract.region import (
+from dcaf_extract.analysis import region
+from dcaf_extract.analysis.region import (
     analysis_center,
     center_offset,
     center_offset_text,
     check_center,
     shrinking_sphere_center,
 )
+from dcaf_extract.cli.commands.run import parse_center
+from dcaf_extract.models import clouds
+from dcaf_extract.pipeline import ExtractOptions
 from dcaf_extract.snapshot import GasData, Snapshot, StarData
 
 TRUE_CENTER = np.array([31.0, 22.0, 27.0])

@@ -4,7 +4,7 @@ import functools
 
 from dcaf_extract.cli import main as cli_main
 from dcaf_extract.pipeline import ExtractOptions, run_extraction
-from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 
 def test_missing_directory(tmp_path, capsys):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from dcaf_extract import clouds, plummer
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN
+from dcaf_extract.models import clouds, plummer
 
 PROFILES = ("plummer", "uniform", "gaussian")
 

@@ -4,11 +4,11 @@ the flow through a sphere, the frame it is measured in, the stars' growth and me
 import numpy as np
 import pytest
 
+from dcaf_extract.analysis.per_snapshot import gas_arrays, inflow_rates
+from dcaf_extract.analysis.sink_history import conservation, find_mergers, mass_growth_inside
 from dcaf_extract.constants import MYR_PER_PC_PER_KMS
-from dcaf_extract.quality import Quality
-from dcaf_extract.sink_history import conservation, find_mergers, mass_growth_inside
+from dcaf_extract.fits.quality import Quality
 from dcaf_extract.snapshot import GasData, Snapshot, StarData
-from dcaf_extract.snapshot_analysis import gas_arrays, inflow_rates
 
 
 def uniform_sphere(rng, n, radius):

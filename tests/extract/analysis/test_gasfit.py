@@ -3,8 +3,14 @@
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer
-from dcaf_extract.gasfit import (
+from dcaf_extract.analysis.retention import (
+    DEFAULT_FRACTIONS,
+    enclosed_mass,
+    lagrangian_radii,
+    radii_about,
+    retention,
+)
+from dcaf_extract.fits.gasfit import (
     best_scale,
     fit_global_mass,
     fit_onset_radius,
@@ -14,14 +20,8 @@ from dcaf_extract.gasfit import (
     model_retention,
     reconstructed_retention,
 )
-from dcaf_extract.gasmodel import TwoPhaseGasModel
-from dcaf_extract.retention import (
-    DEFAULT_FRACTIONS,
-    enclosed_mass,
-    lagrangian_radii,
-    radii_about,
-    retention,
-)
+from dcaf_extract.models import plummer
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 
 TRUE = TwoPhaseGasModel(M0=4000.0, R_pl0=1.5, t_ge=2.0, F_ret_max=2.5, t_exp=1.2)
 

@@ -1,6 +1,6 @@
 """The two-phase fit on retention measured from the generator's gas particles.
 
-Unlike a fit to curves made by :func:`dcaf_extract.gasfit.model_retention` itself, the
+Unlike a fit to curves made by :func:`dcaf_extract.fits.gasfit.model_retention` itself, the
 input here is what the extraction sees: enclosed masses counted from 4x10^4 particles
 of the synthetic writer's gas (:class:`dcaf_extract.synthetic.PlummerGasSource`), with
 their sampling noise. Tolerances: a few times the errors of docs/benchmarks.md
@@ -10,20 +10,20 @@ their sampling noise. Tolerances: a few times the errors of docs/benchmarks.md
 import numpy as np
 import pytest
 
-from dcaf_extract.gasfit import (
-    fit_global_mass,
-    fit_onset_radius,
-    fit_retention_series,
-    fit_two_phase,
-)
-from dcaf_extract.gasmodel import TwoPhaseGasModel
-from dcaf_extract.retention import (
+from dcaf_extract.analysis.retention import (
     DEFAULT_FRACTIONS,
     enclosed_mass,
     lagrangian_radii,
     radii_about,
     retention,
 )
+from dcaf_extract.fits.gasfit import (
+    fit_global_mass,
+    fit_onset_radius,
+    fit_retention_series,
+    fit_two_phase,
+)
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 from dcaf_extract.synthetic import PlummerGasSource
 
 TRUE = TwoPhaseGasModel(M0=4000.0, R_pl0=1.5, t_ge=2.5, F_ret_max=2.5, t_exp=1.2, t0=0.5)

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dcaf_extract import atomic_write
-from dcaf_extract.gasmodel import TwoPhaseGasModel
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 from dcaf_extract.pipeline import ExtractOptions, run_extraction
-from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.snapshot.series import SnapshotSeries
 from dcaf_extract.synthetic import StarFormation, write_series
+from dcaf_extract.tables import atomic_write
 
 UMASKS = (0o022, 0o002)
 GAS = TwoPhaseGasModel(M0=2000.0, R_pl0=1.0, t_ge=0.9, F_ret_max=2.0, t_exp=0.5, t0=0.5)
@@ -113,7 +113,7 @@ def test_synthetic_snapshots_and_extraction(tmp_path, umask, layout):
 
 
 def test_run_file(tmp_path, umask):
-    from dcaf_sim import runfile
+    from dcaf_sim.run import runfile
 
     path = runfile.create_run(tmp_path / "runs" / "RUN.h5", attrs={"seed": 1})
     runfile.append_outputs(path, [], complete=True)
@@ -122,7 +122,8 @@ def test_run_file(tmp_path, umask):
 
 
 def test_grid_files(tmp_path, umask):
-    from dcaf_sim import engine, grid
+    from dcaf_sim import grid
+    from dcaf_sim.grid import engine
 
     g = grid.grid_from_dict(
         {

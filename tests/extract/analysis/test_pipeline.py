@@ -5,7 +5,7 @@ import pytest
 from astropy.table import Table
 
 from dcaf_extract import tables
-from dcaf_extract.gasmodel import TwoPhaseGasModel
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 from dcaf_extract.pipeline import run_extraction
 
 from .memseries import NpzSeries, write_npz_series
@@ -160,7 +160,7 @@ def test_no_partial_output_on_error(npz_dir, tmp_path, monkeypatch):
 def test_a_series_that_ends_at_its_peak_gets_every_table(npz_dir, tmp_path):
     """t0 at the last snapshot: no snapshot after the retention peak. Every table is
     written; t_exp is NaN with its reason in the table and a warning."""
-    from dcaf_extract.quality import FitQualityWarning
+    from dcaf_extract.fits.quality import FitQualityWarning
     from dcaf_extract.tables import read_benchmark, read_quality
 
     series = NpzSeries(npz_dir[0])

@@ -1,6 +1,6 @@
 """The one-search radial statistics against the plain reference implementations.
 
-:class:`dcaf_extract.radial_bins.RadialBins` (a lookup-table search, sums per interval)
+:class:`dcaf_extract.analysis.radial_bins.RadialBins` (a lookup-table search, sums per interval)
 replaced a ``searchsorted`` per statistic; these tests hold it to the straightforward
 versions that remain in the package (``np.searchsorted``, ``enclosed_mass``,
 ``shell_statistics``, ``cell_cumulative``, the bootstrap's ``bin_statistics``), with
@@ -10,17 +10,17 @@ elements placed exactly on every boundary and cell border.
 import numpy as np
 import pytest
 
-from dcaf_extract.bootstrap import bin_statistics
-from dcaf_extract.radial_bins import Locator, RadialBins, spread_enclosed
-from dcaf_extract.retention import cell_cumulative, enclosed_mass
-from dcaf_extract.shells import (
+from dcaf_extract.analysis.per_snapshot import _bin_statistics, analyse_gas_arrays
+from dcaf_extract.analysis.radial_bins import Locator, RadialBins, spread_enclosed
+from dcaf_extract.analysis.retention import cell_cumulative, enclosed_mass
+from dcaf_extract.analysis.shells import (
     PERCENTILES,
     equal_volume_edges,
     shell_mass_density,
     shell_rms_radius,
     shell_statistics,
 )
-from dcaf_extract.snapshot_analysis import _bin_statistics, analyse_gas_arrays
+from dcaf_extract.bootstrap import bin_statistics
 
 POINTS = np.array([0.5, 0.8, 1.2, 1.9, 2.9, 4.2, 1.9, 6.0, np.inf])
 

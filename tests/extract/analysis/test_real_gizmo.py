@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from dcaf_extract import tables
+from dcaf_extract.fits.quality import FitQualityWarning
 from dcaf_extract.formats import starforge
 from dcaf_extract.pipeline import ExtractOptions, run_extraction
-from dcaf_extract.quality import FitQualityWarning
-from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 FIXTURES = Path(__file__).resolve().parents[2] / "fixtures"
 NOFB = FIXTURES / "gizmo_nofb"

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer
-from dcaf_extract.region import analysis_center, region_radius, stellar_mass_radius
+from dcaf_extract.analysis.region import analysis_center, region_radius, stellar_mass_radius
+from dcaf_extract.models import plummer
 from dcaf_extract.snapshot import GasData, Snapshot, StarData
 
 

@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer
-from dcaf_extract.retention import (
+from dcaf_extract.analysis.retention import (
     DEFAULT_FRACTIONS,
     enclosed_mass,
     lagrangian_radii,
     radii_about,
     retention,
 )
+from dcaf_extract.models import plummer
 
 
 def test_enclosed_mass_matches_brute_force(rng):

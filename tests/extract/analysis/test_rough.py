@@ -8,14 +8,15 @@ import warnings
 import numpy as np
 import pytest
 
-from dcaf_extract import clouds, tables
+from dcaf_extract import tables
+from dcaf_extract.analysis.region import CenterOffsetWarning
 from dcaf_extract.cli import main as cli_main
-from dcaf_extract.commands.info import summarise
-from dcaf_extract.gasmodel import TwoPhaseGasModel
+from dcaf_extract.cli.commands.info import summarise
+from dcaf_extract.fits.quality import FitQualityWarning
+from dcaf_extract.models import clouds
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 from dcaf_extract.pipeline import ExtractOptions, run_extraction
-from dcaf_extract.quality import FitQualityWarning
-from dcaf_extract.region import CenterOffsetWarning
-from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.snapshot.series import SnapshotSeries
 from dcaf_extract.synthetic import TRUTH_FILE, StarFormation, write_series
 
 # the series of benchmarks/extract_rough.py (docs/benchmarks.md)

@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer
-from dcaf_extract.retention import radii_about
-from dcaf_extract.shells import (
+from dcaf_extract.analysis.retention import radii_about
+from dcaf_extract.analysis.shells import (
     equal_volume_edges,
     potential_offset,
     radial_profile,
@@ -14,6 +13,7 @@ from dcaf_extract.shells import (
     shell_statistics,
     shell_volumes,
 )
+from dcaf_extract.models import plummer
 
 
 def test_edges_have_equal_volumes():

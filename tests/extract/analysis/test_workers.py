@@ -4,8 +4,8 @@ import os
 
 import pytest
 
+from dcaf_extract.pipeline.workers import WorkerPool, start_method, start_pass
 from dcaf_extract.snapshot import SnapshotValueError
-from dcaf_extract.workers import WorkerPool, start_method, start_pass
 
 
 def _where(i, scale):
@@ -59,7 +59,7 @@ def test_without_pool_tasks_run_here_when_asked():
 def test_workers_and_the_run_use_one_blas_thread(method):
     from threadpoolctl import threadpool_limits
 
-    from dcaf_extract.workers import single_thread_blas
+    from dcaf_extract.pipeline.workers import single_thread_blas
 
     def _blas_threads():  # local: cloudpickle sends it by value, also to a spawned worker
         import numpy  # noqa: F401  (loads the BLAS, in a spawned worker too)

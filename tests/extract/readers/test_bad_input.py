@@ -9,8 +9,8 @@ import pytest
 
 from dcaf_extract.cli import main as cli_main
 from dcaf_extract.formats import starforge
-from dcaf_extract.series import SnapshotSeries
 from dcaf_extract.snapshot import SnapshotError, SnapshotValueError
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 
 @pytest.fixture

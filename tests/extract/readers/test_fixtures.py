@@ -12,8 +12,8 @@ import pytest
 
 from dcaf_extract.cli import main as cli_main
 from dcaf_extract.formats import gadget, starforge
-from dcaf_extract.series import SnapshotSeries
 from dcaf_extract.snapshot import SnapshotError
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 FIXTURES = Path(__file__).resolve().parents[2] / "fixtures"
 SINGLE = FIXTURES / "starforge_single"

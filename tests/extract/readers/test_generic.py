@@ -5,10 +5,10 @@ import shutil
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer
 from dcaf_extract.formats import generic, starforge
 from dcaf_extract.formats.generic import FieldMap
-from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.models import plummer
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 from .conftest import read_cached
 

@@ -13,11 +13,11 @@ import h5py
 import numpy as np
 import pytest
 
+from dcaf_extract.fits.quality import FitQualityWarning
 from dcaf_extract.formats import generic
 from dcaf_extract.pipeline import run_extraction
-from dcaf_extract.quality import FitQualityWarning
-from dcaf_extract.series import SnapshotSeries
 from dcaf_extract.snapshot import SnapshotError
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 from .arepo import FIELD_MAP_TOML, write_arepo_series
 

@@ -8,8 +8,8 @@ import pytest
 
 from dcaf_extract.cli import main as cli_main
 from dcaf_extract.formats import starforge
-from dcaf_extract.series import SnapshotSeries
 from dcaf_extract.snapshot import SnapshotError
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 N_GAS = 64
 PC_CM, MSUN_G = 3.085678e18, 1.989e33

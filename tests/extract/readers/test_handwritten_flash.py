@@ -10,8 +10,8 @@ import pytest
 
 from dcaf_extract.cli import main as cli_main
 from dcaf_extract.formats import torch
-from dcaf_extract.series import SnapshotSeries
 from dcaf_extract.snapshot import SnapshotError
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 PC_CM, MSUN_G, MYR_S = 3.085677581491367e18, 1.988409870698051e33, 3.15576e13
 L = 4 * PC_CM

@@ -9,7 +9,7 @@ import pytest
 from dcaf_extract import synthetic
 from dcaf_extract.formats import flash, gadget_read, starforge
 from dcaf_extract.formats import torch as tf
-from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 from .conftest import read_cached
 

@@ -16,8 +16,8 @@ from astropy.table import Table
 from dcaf_extract import cli, formats
 from dcaf_extract.formats import Format
 from dcaf_extract.pipeline import gas_fields_needed
-from dcaf_extract.series import SnapshotSeries
 from dcaf_extract.snapshot import SnapshotError
+from dcaf_extract.snapshot.series import SnapshotSeries
 from dcaf_extract.tables import read_benchmark
 
 from .arepo import write_arepo_series

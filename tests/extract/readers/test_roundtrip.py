@@ -4,11 +4,12 @@ import h5py
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer, synthetic
+from dcaf_extract import synthetic
 from dcaf_extract.constants import KMS_PER_PC_PER_MYR
 from dcaf_extract.formats import starforge, yt_support
+from dcaf_extract.models import plummer
 from dcaf_extract.snapshot import GasData, StarData
-from dcaf_extract.writers.starforge import write_starforge_snapshot
+from dcaf_extract.synthetic.writers.starforge import write_starforge_snapshot
 
 from .conftest import N_GAS, read_cached
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dcaf_extract.cli import main as cli_main
-from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 from .conftest import N_GAS
 

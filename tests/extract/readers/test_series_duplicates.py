@@ -16,13 +16,13 @@ from dcaf_extract.cli import main as cli_main
 from dcaf_extract.formats import starforge
 from dcaf_extract.formats import torch as tf
 from dcaf_extract.pipeline import run_extraction
-from dcaf_extract.series import (
+from dcaf_extract.snapshot import GasData, Snapshot, SnapshotValueError, StarData
+from dcaf_extract.snapshot.series import (
     DUPLICATE_FRACTION,
     SnapshotSeries,
     cadence_myr,
     state_difference,
 )
-from dcaf_extract.snapshot import GasData, Snapshot, SnapshotValueError, StarData
 
 from .conftest import N_GAS, SEED
 

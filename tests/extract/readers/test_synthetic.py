@@ -5,11 +5,12 @@ import shutil
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer, synthetic
+from dcaf_extract import synthetic
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN
 from dcaf_extract.formats import starforge
-from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.models import plummer
 from dcaf_extract.snapshot import SnapshotError
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 
 def test_sample_births(gas_model, rng):

@@ -9,12 +9,11 @@ import h5py
 import numpy as np
 import pytest
 
-from dcaf_extract import validation
 from dcaf_extract.cli import main as cli_main
 from dcaf_extract.formats import starforge
 from dcaf_extract.pipeline import run_extraction
-from dcaf_extract.series import SnapshotSeries
-from dcaf_extract.snapshot import GasData, SnapshotError, SnapshotValueError
+from dcaf_extract.snapshot import GasData, SnapshotError, SnapshotValueError, validation
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 from .conftest import N_GAS
 
@@ -216,7 +215,7 @@ def test_extraction_names_times_out_of_order(single, tmp_path):
 
 def test_analysis_errors_name_the_snapshot(single, tmp_path, monkeypatch):
     """An error of the per-snapshot fit is reported against the snapshot it came from."""
-    import dcaf_extract.snapshot_analysis as snapshot_analysis
+    import dcaf_extract.analysis.per_snapshot as snapshot_analysis
 
     real = snapshot_analysis.fit_retention_snapshot
     calls = []

@@ -15,10 +15,10 @@ import time
 
 import numpy as np
 
-from dcaf_extract import plummer
 from dcaf_extract.formats.torch import read_snapshot
+from dcaf_extract.models import plummer
 from dcaf_extract.snapshot import StarData
-from dcaf_extract.writers.torch import write_torch_snapshot
+from dcaf_extract.synthetic.writers.torch import write_torch_snapshot
 
 
 def main():

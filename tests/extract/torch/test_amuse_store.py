@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dcaf_extract.amuse_store import read_stars, unit_to_si, write_stars
+from dcaf_extract.formats.amuse_store import read_stars, unit_to_si, write_stars
 from dcaf_extract.snapshot import SnapshotError, StarData
 
 

@@ -6,7 +6,7 @@ import pytest
 
 from dcaf_extract.formats import torch as tf
 from dcaf_extract.snapshot import SnapshotError, StarData
-from dcaf_extract.writers.torch import write_torch_snapshot
+from dcaf_extract.synthetic.writers.torch import write_torch_snapshot
 
 
 def _stars(n=6, first_id=10, spread=0.5, seed=3):
@@ -221,7 +221,7 @@ def test_plot_files_preferred_over_checkpoints(tmp_path):
 
 
 def test_no_partial_output_when_a_file_fails(tmp_path, monkeypatch):
-    import dcaf_extract.writers.torch as wt
+    import dcaf_extract.synthetic.writers.torch as wt
 
     def broken(*args, **kwargs):
         raise OSError("disk full")

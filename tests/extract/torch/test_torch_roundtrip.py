@@ -8,10 +8,10 @@ import h5py
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer
 from dcaf_extract.formats import torch as tf
+from dcaf_extract.models import plummer
 from dcaf_extract.snapshot import StarData
-from dcaf_extract.writers.torch import build_block_tree, write_torch_snapshot
+from dcaf_extract.synthetic.writers.torch import build_block_tree, write_torch_snapshot
 
 GAS_MASS = 2.0e4  # Msun
 SCALE = 1.0  # pc

@@ -16,8 +16,8 @@ import pytest
 from dcaf_extract.cli import build_parser
 from dcaf_extract.cli import main as cli_main
 from dcaf_extract.formats import torch as tf
-from dcaf_extract.series import SnapshotSeries
 from dcaf_extract.snapshot import SnapshotError
+from dcaf_extract.snapshot.series import SnapshotSeries
 
 FIXTURES = Path(__file__).resolve().parents[2] / "fixtures"
 PLT = FIXTURES / "torch_plt"

@@ -16,25 +16,25 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN as G
+from dcaf_extract.models import plummer
 from dcaf_sim import formation
-from dcaf_sim.background import Background, StaticPlummer, background_from_dict
 from dcaf_sim.cli import main as cli_main
 from dcaf_sim.config import RunConfig
 from dcaf_sim.gas import LAWS, PROFILES
+from dcaf_sim.gas.background import Background, StaticPlummer, background_from_dict
 from dcaf_sim.gas.laws import StaticLaw, TwoPhaseLaw
 from dcaf_sim.gas.profiles import Plummer, RadialProfile
 from dcaf_sim.gas.schema import GAS_PARAMETERS, upgrade_gas_table
 from dcaf_sim.grid import preset
-from dcaf_sim.grid_presets import PRESETS
+from dcaf_sim.grid.presets import PRESETS
 from dcaf_sim.integrators import INTEGRATORS
 from dcaf_sim.integrators.base import Integrator, Segment, softening_option
 from dcaf_sim.integrators.petar import PetarIntegrator
 from dcaf_sim.integrators.ph4 import Ph4Integrator
 from dcaf_sim.parameters import Parameter
-from dcaf_sim.run import _Run
-from dcaf_sim.runfile import read_run
+from dcaf_sim.run.model import _Run
+from dcaf_sim.run.runfile import read_run
 
 
 class Hernquist(RadialProfile):

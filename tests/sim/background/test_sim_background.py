@@ -1,4 +1,4 @@
-"""dcaf_sim.background: every gas background against analytic Plummer values."""
+"""dcaf_sim.gas.background: every gas background against analytic Plummer values."""
 
 import json
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from dcaf_extract import plummer
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN as G
-from dcaf_extract.gasmodel import TwoPhaseGasModel
-from dcaf_sim.background import (
+from dcaf_extract.models import plummer
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
+from dcaf_sim.gas.background import (
     DecayingPlummer,
     ParameterizedPlummer,
     StaticPlummer,

@@ -1,4 +1,4 @@
-"""dcaf_sim.bridge: the background as an AMUSE Bridge partner that sees the right time.
+"""dcaf_sim.run.bridge: the background as an AMUSE Bridge partner that sees the right time.
 
 The fast tests use AMUSE's units and Bridge with an in-memory drifting "code"
 (no worker); the @amuse test integrates test stars with ph4 in an expanding
@@ -12,8 +12,8 @@ import pytest
 from amuse.units import units
 from scipy.integrate import solve_ivp
 
-from dcaf_sim.background import ParameterizedPlummer, StaticPlummer
-from dcaf_sim.bridge import BackgroundPartner, make_bridge
+from dcaf_sim.gas.background import ParameterizedPlummer, StaticPlummer
+from dcaf_sim.run.bridge import BackgroundPartner, make_bridge
 
 EXPANDING = {"M0": 3000.0, "R_pl0": 1.0, "t_ge": 2.0, "F_ret_max": 2.0, "t_exp": 4.0}
 POS0 = np.array([[0.5, 0, 0], [0, 1.0, 0.2], [-0.8, 0.3, -0.4], [0.3, -0.6, 0.9]])

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN as G
-from dcaf_extract.plummer import HALF_MASS_OVER_SCALE
-from dcaf_sim.background import StaticPlummer
+from dcaf_extract.models.plummer import HALF_MASS_OVER_SCALE
 from dcaf_sim.formation import BirthPlan, gradual, gradual_from_births, virial, virial_ratio
+from dcaf_sim.gas.background import StaticPlummer
 
 GAS = {"gas_mass0": 5000.0, "gas_scale_radius0": 1.2}
 PHASE = {"eta_r": 0.5, "eta_sigma": 0.3, "kappa_sigma": 1.8, **GAS}

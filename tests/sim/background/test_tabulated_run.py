@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from dcaf_extract import tables
-from dcaf_sim.analysis import analyze_run
 from dcaf_sim.config import RunConfig, config_from_extract
+from dcaf_sim.measure.analysis import analyze_run
 from dcaf_sim.run import run_model
-from dcaf_sim.runfile import read_run
+from dcaf_sim.run.runfile import read_run
 
 pytestmark = pytest.mark.amuse
 

@@ -2,7 +2,8 @@
 
 import sys
 
-from dcaf_sim import engine, grid
+from dcaf_sim import grid
+from dcaf_sim.grid import engine
 
 
 def synthetic_grid(log, seconds, *, realizations=3, fail_attempts=0):

@@ -7,12 +7,14 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
 
-from dcaf_extract import plummer
 from dcaf_extract.constants import KMS_PER_PC_PER_MYR
-from dcaf_sim import analysis, measure, runfile
-from dcaf_sim import background as background_mod
-from dcaf_sim.analysis import analyze_run
+from dcaf_extract.models import plummer
+from dcaf_sim import measure
 from dcaf_sim.cli import main as cli_main
+from dcaf_sim.gas import background as background_mod
+from dcaf_sim.measure import analysis
+from dcaf_sim.measure.analysis import analyze_run
+from dcaf_sim.run import runfile
 
 T_GE, T_FF, T_EXP, RATE = 2.0, 1.0, 1.0, 0.5  # Myr, Myr, Myr, 1/Myr
 TIMES = np.arange(0.0, 10.0 + 1e-9, 0.5)

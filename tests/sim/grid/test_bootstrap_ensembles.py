@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from dcaf_extract import tables
-from dcaf_extract.schema import INTERVAL_PARAMETERS
-from dcaf_sim import bootstrap_draws as bd
+from dcaf_extract.tables.schema import INTERVAL_PARAMETERS
 from dcaf_sim.config import RunConfig, config_from_extract
+from dcaf_sim.config import bootstrap_draws as bd
 from dcaf_sim.grid import grid_from_dict
 
 POINT = {
@@ -207,8 +207,8 @@ def test_spread_components_recover_known_spreads():
 
 
 def test_grid_summary_reports_both_spreads(tmp_path):
-    from dcaf_sim.engine import GridReport
-    from dcaf_sim.grid_tables import build_tables
+    from dcaf_sim.grid.engine import GridReport
+    from dcaf_sim.grid.tables import build_tables
 
     extract, _ = write_bootstrap_extraction(tmp_path / "x")
     grid = grid_from_dict(

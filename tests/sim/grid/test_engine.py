@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from astropy.table import Table
 
-from dcaf_sim import engine
+from dcaf_sim.grid import engine
 
 sys.path.insert(0, str(Path(__file__).parent))
 from grid_driver import synthetic_grid

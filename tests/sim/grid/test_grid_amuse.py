@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from astropy.table import Table
 
-from dcaf_sim import engine, grid
+from dcaf_sim import grid
+from dcaf_sim.grid import engine
 
 pytestmark = pytest.mark.amuse
 

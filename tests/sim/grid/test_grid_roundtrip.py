@@ -4,9 +4,9 @@ own parameters, its SFE first (docs/method.md sections 1.5, 1.5.1, 2.4)."""
 import pytest
 
 from dcaf_extract import synthetic
-from dcaf_extract.gasmodel import TwoPhaseGasModel
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel
 from dcaf_extract.pipeline import run_extraction
-from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.snapshot.series import SnapshotSeries
 from dcaf_extract.tables import read_benchmark
 from dcaf_sim import grid
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN as G
 from dcaf_extract.constants import KMS_PER_PC_PER_MYR
+from dcaf_extract.models import plummer
 from dcaf_sim import measure
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dcaf_sim import mock_observation as mo
+from dcaf_sim.observe import mock_observation as mo
 
 
 def test_dr3_parallax_formula():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dcaf_sim import gaia_photometry as gp
+from dcaf_sim.observe import photometry as gp
 
 
 def test_sun():

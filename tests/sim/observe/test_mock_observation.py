@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer, sampling
-from dcaf_sim import gaia_photometry
-from dcaf_sim import mock_observation as mo
+from dcaf_extract.models import plummer, sampling
+from dcaf_sim.observe import mock_observation as mo
+from dcaf_sim.observe import photometry as gaia_photometry
 
 H = 1.0  # km/s/pc: homologous expansion rate of the test clusters
 

@@ -7,11 +7,14 @@ import pytest
 from astropy import units as u
 from astropy.table import Table
 
-from dcaf_extract import plummer, sampling
 from dcaf_extract.constants import KMS_PER_PC_PER_MYR
-from dcaf_sim import local_density, observe_run, plots, runfile
-from dcaf_sim.background import StaticPlummer
+from dcaf_extract.models import plummer, sampling
+from dcaf_sim import plots
 from dcaf_sim.cli import main as cli_main
+from dcaf_sim.gas.background import StaticPlummer
+from dcaf_sim.measure import local_density
+from dcaf_sim.observe import run as observe_run
+from dcaf_sim.run import runfile
 
 pytestmark = pytest.mark.amuse
 
@@ -93,7 +96,7 @@ def test_cli_writes_observed_table_and_json(run_path, capsys, sse_grid):
 
 
 def test_no_errors_observation_follows_projected_truth(run_path, sse_grid):
-    from dcaf_sim.mock_observation import ObservationSetup
+    from dcaf_sim.observe.mock_observation import ObservationSetup
 
     obs = observe_run.observe_run(run_path, ObservationSetup.perfect())
     c = obs.columns
@@ -119,7 +122,7 @@ def test_figure(run_path, tmp_path, sse_grid):
 
 
 def test_local_densities_in_the_analysis(run_path):
-    from dcaf_sim.analysis import analyze_run
+    from dcaf_sim.measure.analysis import analyze_run
 
     a = analyze_run(run_path, local_n=8)
     run = runfile.read_run(run_path)

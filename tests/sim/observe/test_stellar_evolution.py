@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dcaf_sim import stellar_evolution as se
+from dcaf_sim.observe import stellar_evolution as se
 
 pytestmark = pytest.mark.amuse
 

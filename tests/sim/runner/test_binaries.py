@@ -1,4 +1,4 @@
-"""Bound pairs and hard binaries (dcaf_sim.binaries) on stars whose pairs are known."""
+"""Bound pairs and hard binaries (dcaf_sim.measure.binaries) on stars whose pairs are known."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN as G
-from dcaf_sim.binaries import AU_PER_PC, bound_pairs, cluster_binaries, thermal_energy
+from dcaf_sim.measure.binaries import AU_PER_PC, bound_pairs, cluster_binaries, thermal_energy
 
 
 def _rotation(rng):

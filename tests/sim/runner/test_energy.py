@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN
-from dcaf_sim.run_steps import amuse_G, pair_potential
+from dcaf_sim.run.steps import amuse_G, pair_potential
 
 
 def test_amuse_G_is_the_codes_constant():

@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 from dcaf_extract import tables
+from dcaf_extract.fits.quality import FitQualityWarning
 from dcaf_extract.pipeline import run_extraction
-from dcaf_extract.quality import FitQualityWarning
-from dcaf_extract.series import SnapshotSeries
+from dcaf_extract.snapshot.series import SnapshotSeries
 from dcaf_sim import cli, formation
 from dcaf_sim.config import config_from_extract
-from dcaf_sim.runfile import read_run
+from dcaf_sim.run.runfile import read_run
 
 FIXTURES = Path(__file__).resolve().parents[2] / "fixtures"
 EARLY = ("snapshot_011.hdf5", "snapshot_013.hdf5", "snapshot_016.hdf5", "snapshot_019.hdf5")

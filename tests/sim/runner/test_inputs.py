@@ -4,8 +4,8 @@ import pytest
 
 from dcaf_extract import tables
 from dcaf_sim.config import config_from_extract
-from dcaf_sim.resume import check_resumable, input_digests, input_files
-from dcaf_sim.run import _Run
+from dcaf_sim.run.model import _Run
+from dcaf_sim.run.resume import check_resumable, input_digests, input_files
 
 
 def test_a_tabulated_runs_benchmark_is_one_of_its_inputs(tmp_path, extract_dir):
@@ -44,7 +44,7 @@ def test_from_extract_model_keeps_the_runs_own_star_count(tmp_path, extract_dir)
 
 def test_the_background_is_built_once_from_benchmark_to_run(tmp_path, extract_dir, monkeypatch):
     """config_from_extract validates the two-phase law once; the run uses that background."""
-    from dcaf_sim import background as background_module
+    from dcaf_sim.gas import background as background_module
     from dcaf_sim.gas.laws import TwoPhaseLaw
 
     built = []

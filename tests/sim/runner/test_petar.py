@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from dcaf_sim import runfile
-from dcaf_sim.run import run_model
+from dcaf_sim.run import run_model, runfile
 
 pytestmark = [pytest.mark.amuse, pytest.mark.petar]
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from dcaf_extract import plummer
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN, MYR_PER_PC_PER_KMS
+from dcaf_extract.models import plummer
 from dcaf_sim.integrators.petar_parameters import (
     petar_parameters,
     potential_energy,

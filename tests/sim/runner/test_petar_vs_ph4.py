@@ -19,7 +19,8 @@ import math
 import numpy as np
 import pytest
 
-from dcaf_sim import engine, grid
+from dcaf_sim import grid
+from dcaf_sim.grid import engine
 
 pytestmark = [pytest.mark.amuse, pytest.mark.petar, pytest.mark.slow]
 

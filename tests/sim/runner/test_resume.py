@@ -10,9 +10,8 @@ import h5py
 import numpy as np
 import pytest
 
-from dcaf_sim import runfile
 from dcaf_sim.config import RunConfig
-from dcaf_sim.run import run_model
+from dcaf_sim.run import run_model, runfile
 
 pytestmark = pytest.mark.amuse
 
@@ -124,7 +123,7 @@ def test_other_config_or_file_is_refused(tmp_path, reference):
 
 def test_ctrl_c_mid_step_checkpoints_the_last_output(tmp_path, reference, monkeypatch):
     """KeyboardInterrupt inside a Bridge step: the checkpoint is the last finished output."""
-    from dcaf_sim import run as run_module
+    from dcaf_sim.run import model as run_module
 
     calls = {"n": 0}
     original = run_module.StepHook.evolve_model

@@ -8,7 +8,7 @@ import pytest
 
 from dcaf_sim.config import load_config
 from dcaf_sim.run import run_model
-from dcaf_sim.runfile import read_run
+from dcaf_sim.run.runfile import read_run
 
 pytestmark = pytest.mark.amuse
 

@@ -1,4 +1,4 @@
-"""RUN.h5 layout: create, append atomically, read back (the layout of dcaf_sim.runfile)."""
+"""RUN.h5 layout: create, append atomically, read back (the layout of dcaf_sim.run.runfile)."""
 
 import json
 
@@ -6,8 +6,8 @@ import h5py
 import numpy as np
 import pytest
 
-from dcaf_sim import runfile
-from dcaf_sim.background import StaticPlummer
+from dcaf_sim.gas.background import StaticPlummer
+from dcaf_sim.run import runfile
 
 
 def _output(k, n, rng):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dcaf_sim import timesteps as ts
-from dcaf_sim.background import DecayingPlummer, ParameterizedPlummer, StaticPlummer
+from dcaf_sim.gas.background import DecayingPlummer, ParameterizedPlummer, StaticPlummer
 
 
 def test_power_of_two_helpers():

@@ -23,7 +23,7 @@ import pytest
 from dcaf_sim import measure
 from dcaf_sim.config import RunConfig
 from dcaf_sim.run import run_model
-from dcaf_sim.runfile import read_run
+from dcaf_sim.run.runfile import read_run
 
 pytestmark = [pytest.mark.amuse, pytest.mark.slow]
 

@@ -11,7 +11,7 @@ import pytest
 from dcaf_sim import measure
 from dcaf_sim.config import RunConfig
 from dcaf_sim.run import run_model
-from dcaf_sim.runfile import read_run
+from dcaf_sim.run.runfile import read_run
 
 pytestmark = pytest.mark.amuse
 
@@ -166,7 +166,7 @@ def test_star_entry_and_kicks_match_a_numpy_leapfrog(tmp_path):
     from amuse.units import units
 
     from dcaf_extract import tables
-    from dcaf_sim.background import StaticPlummer
+    from dcaf_sim.gas.background import StaticPlummer
 
     x0 = np.array([[1.0, 0.0, 0.0], [0.0, -0.5, 0.0]])
     v0 = np.array([[0.0, 1.5, 0.0], [1.0, 0.0, 0.5]])

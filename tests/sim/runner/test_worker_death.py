@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dcaf_sim import engine, grid, runfile
-from dcaf_sim.run import run_model
+from dcaf_sim import grid
+from dcaf_sim.grid import engine
+from dcaf_sim.run import run_model, runfile
 
 pytestmark = pytest.mark.amuse
 

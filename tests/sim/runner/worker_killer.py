@@ -1,6 +1,6 @@
 """Kill the N-body worker of a running realization (a test helper, importable by Dask workers).
 
-:func:`install` wraps :meth:`dcaf_sim.run._Run.output` so that, once output
+:func:`install` wraps :meth:`dcaf_sim.run.model._Run.output` so that, once output
 number ``after_output`` is written into the run's memory, the code's worker
 binary gets SIGKILL, as a crash or an out-of-memory kill would. With
 ``once_flag`` (a path) it kills only while that file does not exist, and
@@ -30,7 +30,7 @@ def kill_worker(integrator, timeout=30.0):
 
 def install(after_output, once_flag=None):
     """Make every run of this process kill its worker after output ``after_output``."""
-    from dcaf_sim import run
+    from dcaf_sim.run import model as run
 
     original = run._Run.output
     if getattr(original, "_kills_after", None) is not None:
@@ -52,7 +52,7 @@ def install(after_output, once_flag=None):
 
 def killing_task(config, output_path, *, after_output):
     """A grid task function: the default one, whose first attempt loses its worker."""
-    from dcaf_sim import engine
+    from dcaf_sim.grid import engine
 
     install(after_output, Path(output_path).with_suffix(".killed"))
     return engine.run_realization(config, output_path)

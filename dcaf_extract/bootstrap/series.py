@@ -1,0 +1,890 @@
+"""Bootstrap intervals of the extraction's parameters (docs/method.md section 1.7), pure numpy.
+
+One resample of a series redraws what its numbers are made of, at three levels, and
+then redoes every fit of sections 1.3-1.5 on it:
+
+1. **Gas elements in each snapshot**, with replacement. The benchmark parameters see a
+   snapshot's gas only through the masses inside a few fixed radii (the retention radii
+   r_i, the calibration radius r_cal, the region radius, the radius that counts the
+   cloud's whole mass), that is through the masses of the bins between those radii.
+   The per-snapshot analysis stores, per bin, the element count n_b, the mass sum M_b
+   and the mass-square sum Q_b (:func:`bin_statistics`); :func:`resample_bins` draws a
+   resample's bin masses from them. ``"elements"`` (particles, each drawn with
+   probability 1/N): the bin counts are multinomial (N, n_b / N), exactly as drawing N
+   elements; given k_b draws the bin's mass is k_b mu_b + sqrt(k_b) s_b z, with mu_b
+   and s_b^2 the bin's mean and variance of the element masses (exact when the
+   elements of a bin have one mass, as SPH particles usually do; otherwise the normal
+   approximation of a sum of k_b draws). ``"mass"`` (AMR cells, weighted by their mass):
+   N_eff = (sum m)^2 / sum m^2 parcels of equal mass are drawn with probability
+   proportional to mass, the bin masses are multinomial (N_eff, M_b / M) times M / N_eff.
+   For equal masses the two are the same draw.
+2. **Snapshots in time**: a circular block bootstrap over the snapshots after t0
+   (:func:`block_weights`, blocks of ``block`` consecutive snapshots, each snapshot
+   keeping its own time; the onset snapshot, which defines the radii, is always kept
+   once). The fits that pool snapshots (M0 over all of them, t_exp over those after
+   the peak) weight each snapshot by its multiplicity in the resample. The peak of the
+   calibration retention (t_ge, F_ret,max) is a property of one snapshot, not a pool:
+   it is taken over all snapshots (a maximum over a resampled set of snapshots would
+   only ever lose the peak and move it to a neighbour; docs/method.md section 1.7).
+3. **Stars** in the birth fits, with replacement (multinomial counts as weights).
+   M_* and N_* are sums over the records and are not resampled.
+
+Where the extraction found the region itself (``region``), each resample also displaces
+every snapshot's centre by its scatter (:func:`center_scatter`: the centre of mass of
+the gas inside about half of it, widened by the clumpiness) and recomputes the region
+radius from the snapshots' own stars (:func:`region_radius_draws`); the gas at t0 inside
+it is the resampled gas inside the data's region radius plus the data's gas between the
+two radii, from the onset snapshot's gas counted at the region curve
+(:data:`REGION_CURVE_FACTORS`; docs/method.md section 1.7.3).
+
+The resampling schemes are in :mod:`dcaf_extract.bootstrap.resampling`, the batched
+fits (the point fits of :mod:`dcaf_extract.fits.gasfit` and :mod:`dcaf_extract.fits.births` on all
+resamples at once: a resample of the data themselves gives the point estimates) in
+:mod:`dcaf_extract.bootstrap.fits`; this module drives them over a series
+(:func:`bootstrap_series`), turns the resamples into the tables' intervals and keeps
+every public name of the three. The intervals are those of the finite resamples; the
+others are counted per parameter with their reason, and an interval the resamples are
+biased in is flagged (:meth:`BootstrapResult.summary_rows`, bootstrap_summary.ecsv, and
+:meth:`BootstrapResult.notes`; docs/method.md section 1.7.7). Units: pc, Msun, km/s, Myr.
+"""
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dcaf_extract.bootstrap.fits import (
+    expanded_groups,
+    fit_dispersion_weighted,
+    fit_onset_radius_batch,
+    fit_plummer_radius_weighted,
+    fit_retention_batch,
+    fit_two_phase_batch,
+    minimise_log_batch,
+)
+from dcaf_extract.bootstrap.resampling import (
+    GAS_RESAMPLING,
+    N_SECTORS,
+    OVERDISPERSION_WINDOW,
+    REGION_CURVE_FACTORS,
+    bin_statistics,
+    block_weights,
+    center_scatter,
+    default_block_length,
+    enclosed_from_bins,
+    octant_index,
+    overdispersion,
+    region_radius_draws,
+    resample_bins,
+    widen_inside_radii,
+)
+from dcaf_extract.constants import G_PC_KMS2_PER_MSUN, MYR_PER_PC_PER_KMS
+from dcaf_extract.fits.births import R_PL0_OVER_R_CL, fit_dispersion_profile
+from dcaf_extract.models import plummer
+from dcaf_extract.tables.schema import BENCHMARK, INTERVAL_PARAMETERS, interval_names
+
+__all__ = [
+    "DEFAULT_RESAMPLES",
+    "DEFAULT_SEED",
+    "GAS_RESAMPLING",
+    "INTERVAL_PERCENTILES",
+    "BIAS_FRACTION",
+    "INTERVAL_METHODS",
+    "DEGENERATE_REASONS",
+    "PARAMETERS",
+    "EXACT_PARAMETERS",
+    "BootstrapResult",
+    "bin_statistics",
+    "enclosed_from_bins",
+    "resample_bins",
+    "block_weights",
+    "default_block_length",
+    "overdispersion",
+    "octant_index",
+    "OVERDISPERSION_WINDOW",
+    "N_SECTORS",
+    "widen_inside_radii",
+    "REGION_CURVE_FACTORS",
+    "center_scatter",
+    "region_radius_draws",
+    "bin_points",
+    "minimise_log_batch",
+    "fit_onset_radius_batch",
+    "fit_retention_batch",
+    "fit_two_phase_batch",
+    "fit_plummer_radius_weighted",
+    "fit_dispersion_weighted",
+    "birth_arrays",
+    "bootstrap_series",
+    "fit_resamples",
+    "degenerate_reasons",
+    "is_biased",
+    "percentile_summary",
+    "interval_names",
+    "interval_values",
+    "band",
+    "check_bootstrap_options",
+]
+
+
+#: Resamples of ``dcaf-extract run`` (--bootstrap): the 16th and 84th percentiles of
+#: 200 resamples are stable to about 10% of their distance from the median
+#: (docs/method.md section 1.7).
+DEFAULT_RESAMPLES = 200
+#: Seed of the resampling (--bootstrap-seed).
+DEFAULT_SEED = 0
+#: The interval: 16th percentile, median, 84th percentile (a 68% interval).
+INTERVAL_PERCENTILES = (16.0, 50.0, 84.0)
+#: An interval is flagged biased when its median lies further than this fraction of
+#: its half-width from the point estimate, or the point lies outside it (docs/method.md
+#: section 1.7.7).
+BIAS_FRACTION = 0.5
+#: ``interval_method`` of bootstrap_summary.ecsv: how the interval was made, or why
+#: there is none.
+INTERVAL_METHODS = {
+    "percentile": "16th and 84th percentiles of the finite resamples",
+    "none: point undefined": "the point estimate is NaN: no interval",
+    "none: point infinite": "the point estimate is infinite: no interval",
+    "none: no finite resample": "no resample gives a finite value",
+}
+#: Why a resample has no finite value of a parameter (``degenerate_reason``).
+DEGENERATE_REASONS = {
+    "no_onset_gas_inside_a_radius": "no onset gas inside a retention radius",
+    "M0_undefined": "no Plummer mass M0 fits",
+    "f_cal_F_ret_max_ge_1": "f_cal F_ret,max >= 1",
+    "no_snapshot_after_peak": "no snapshot after the retention peak",
+    "t_ge_at_t0": "t_ge at t0",
+    "too_few_stars": "too few stars for the birth fit",
+    "no_velocity_dispersion": "no velocity dispersion among the stars drawn",
+    "no_gas_in_the_region": "no gas inside the region at t0",
+    "region_not_drawn": "the region radius was not drawn",
+    "undefined": "a fit without a finite answer",
+}
+#: The reasons that can leave each parameter without a finite value, first first.
+_CAUSES = {
+    "F_ret_max": ("no_onset_gas_inside_a_radius", "M0_undefined"),
+    "t_ge": ("no_onset_gas_inside_a_radius", "M0_undefined"),
+    "t_exp": (
+        "no_onset_gas_inside_a_radius",
+        "M0_undefined",
+        "f_cal_F_ret_max_ge_1",
+        "no_snapshot_after_peak",
+    ),
+    "tau_col": (
+        "no_onset_gas_inside_a_radius",
+        "M0_undefined",
+        "f_cal_F_ret_max_ge_1",
+        "t_ge_at_t0",
+    ),
+    "t_ff": ("no_onset_gas_inside_a_radius", "M0_undefined"),
+    "SFE": ("no_onset_gas_inside_a_radius", "M0_undefined"),
+    "R_pl0": ("no_onset_gas_inside_a_radius",),
+    "M0": ("no_onset_gas_inside_a_radius", "M0_undefined"),
+    "R_pl_star": ("too_few_stars",),
+    "sigma0": ("too_few_stars", "no_velocity_dispersion"),
+    "kappa_sigma": ("too_few_stars", "no_velocity_dispersion"),
+    "eta_r": ("too_few_stars", "no_onset_gas_inside_a_radius"),
+    "eta_sigma": (
+        "too_few_stars",
+        "no_velocity_dispersion",
+        "no_onset_gas_inside_a_radius",
+        "M0_undefined",
+    ),
+    "R_pl_ge": ("no_onset_gas_inside_a_radius", "M0_undefined", "f_cal_F_ret_max_ge_1"),
+    "region_radius": ("region_not_drawn",),
+    "M_gas_region_t0": (),
+    "M_gas_total_t0": (),
+    "SFE_region": ("no_gas_in_the_region",),
+}
+
+#: benchmark.ecsv parameters that get an interval (the schema's list).
+PARAMETERS = INTERVAL_PARAMETERS
+#: benchmark.ecsv columns without an interval, and why (docs/method.md section 1.7).
+EXACT_PARAMETERS = {
+    "M_star": "sum of the birth records' masses, not an estimate",
+    "N_star": "number of birth records, not an estimate",
+    "f_cal": "an option",
+    "t0_sim": "the time of a snapshot",
+    "t_exp_residual": "a diagnostic of the fit, not a parameter",
+}
+
+
+# --------------------------------------------------------------------- series
+
+
+@dataclass
+class BootstrapResult:
+    """The resampled parameters of one series.
+
+    Attributes
+    ----------
+    draws : dict
+        Parameter name (:data:`PARAMETERS`) -> (B,) values, one per resample (NaN where
+        a resample's fit is undefined; tau_col infinite where its peak is at t0).
+    gas : dict
+        ``R_pl``, ``S``, ``M_pl``: (B, n_t) per-snapshot Plummer fits of the snapshots at
+        and after t0.
+    retention : (B, n, m) float
+        Resampled F_ret(f_i, t) of every snapshot.
+    settings : dict
+        n_resamples, seed, block (snapshots), gas_resampling, percentiles, n_failed
+        and ``failed`` (its reasons), ``degenerate`` (parameter -> {reason: number of
+        resamples without a finite value}, :data:`DEGENERATE_REASONS`), onset_parcels
+        (the gas elements, or for the resampling by mass the parcels, a resample draws
+        at the onset), region (how the region was redrawn), overdispersion.
+    point : dict or None
+        The point estimates the intervals are about (the benchmark row), where given.
+    """
+
+    draws: dict
+    gas: dict
+    retention: np.ndarray
+    settings: dict = field(default_factory=dict)
+    point: dict | None = None
+
+    @property
+    def n_resamples(self):
+        """The number of resamples B."""
+        return len(next(iter(self.draws.values())))
+
+    def summary(self, point=None):
+        """Parameter -> (lo, median, hi) at :data:`INTERVAL_PERCENTILES` of the finite
+        resamples (docs/method.md section 1.7.7).
+
+        ``point`` (default: the point estimates the bootstrap was given): a parameter
+        whose point estimate is NaN or infinite gets no interval (NaNs).
+        """
+        point = self.point if point is None else point
+        out = {}
+        for name, values in self.draws.items():
+            if point is not None and name in point and not np.isfinite(point[name]):
+                out[name] = (np.nan, np.nan, np.nan)
+            else:
+                out[name] = percentile_summary(values)
+        return out
+
+    def summary_rows(self, point=None):
+        """The rows of ``bootstrap_summary.ecsv``, one per parameter of :data:`PARAMETERS`.
+
+        Each row: ``parameter``, ``unit`` (its benchmark.ecsv unit, that of the row's
+        values), ``point`` (the point estimate, NaN where none was given),
+        ``lo``, ``median``, ``hi`` (:meth:`summary`), ``bias`` (median - point),
+        ``biased`` (:data:`BIAS_FRACTION`), ``n_finite``, ``n_degenerate`` (resamples
+        with and without a finite value), ``degenerate_reason`` (the most common reason
+        of the latter, :data:`DEGENERATE_REASONS`; "" where there are none) and
+        ``interval_method`` (:data:`INTERVAL_METHODS`). Units: those of benchmark.ecsv.
+        """
+        point = self.point if point is None else point
+        summary = self.summary(point)
+        degenerate = self.settings.get("degenerate", {})
+        rows = []
+        for name in PARAMETERS:
+            x = np.asarray(self.draws[name], dtype=float)
+            n_finite = int(np.sum(np.isfinite(x)))
+            p = float(point[name]) if point is not None and name in point else np.nan
+            lo, med, hi = summary[name]
+            if point is not None and name in point and np.isnan(p):
+                method = "none: point undefined"
+            elif point is not None and name in point and np.isinf(p):
+                method = "none: point infinite"
+            elif n_finite == 0:
+                method = "none: no finite resample"
+            else:
+                method = "percentile"
+            reasons = degenerate.get(name, {})
+            n_degenerate = len(x) - n_finite
+            reason = max(reasons, key=reasons.get) if reasons else ""
+            rows.append(
+                {
+                    "parameter": name,
+                    "unit": BENCHMARK[name].unit,
+                    "point": p,
+                    "lo": lo,
+                    "median": med,
+                    "hi": hi,
+                    "bias": med - p,
+                    "biased": is_biased(p, lo, med, hi),
+                    "n_finite": n_finite,
+                    "n_degenerate": n_degenerate,
+                    "degenerate_reason": reason or ("undefined" if n_degenerate else ""),
+                    "interval_method": method,
+                }
+            )
+        return rows
+
+    def notes(self, point=None):
+        """Parameter -> one line for a user, where its interval is biased, where some
+        resamples have no finite value, or where the point estimate has no interval.
+
+        E.g. ``"t_exp: the point estimate 0.44 Myr lies outside its 68% interval [0.52,
+        0.81] Myr (bias +0.22 Myr); 28 of 200 --bootstrap resamples degenerate (t_ge at
+        t0)"``. Parameters without anything to say are left out.
+        """
+        out = {}
+        for row in self.summary_rows(point):
+            name, p = row["parameter"], row["point"]
+            unit = _unit_text(BENCHMARK[name].unit)
+            parts = []
+            if row["interval_method"].startswith("none: point"):
+                parts.append(
+                    "no 68% interval: the point estimate is "
+                    + ("undefined" if np.isnan(p) else "infinite")
+                )
+            elif row["biased"]:
+                lo, med, hi, bias = row["lo"], row["median"], row["hi"], row["bias"]
+                f_p, f_lo, f_med, f_hi = _distinct(p, lo, med, hi)
+                if _outside(p, lo, hi):
+                    parts.append(
+                        f"the point estimate {f_p}{unit} lies outside its 68% interval "
+                        f"[{f_lo}, {f_hi}]{unit} (bias {bias:+.2g}{unit})"
+                    )
+                else:
+                    half = 0.5 * (hi - lo)
+                    parts.append(
+                        f"the resamples' median {f_med}{unit} lies {abs(bias) / half:.0%} "
+                        f"of the 68% interval's half-width from the point estimate "
+                        f"{f_p}{unit} (bias {bias:+.2g}{unit})"
+                    )
+            if row["n_degenerate"]:
+                why = DEGENERATE_REASONS.get(row["degenerate_reason"], row["degenerate_reason"])
+                more = len(self.settings.get("degenerate", {}).get(name, {})) > 1
+                parts.append(
+                    f"{row['n_degenerate']} of {self.n_resamples} --bootstrap resamples "
+                    f"degenerate ({why}{' and others' if more else ''})"
+                )
+            if parts:
+                out[name] = f"{name}: " + "; ".join(parts)
+        return out
+
+    def gas_intervals(self):
+        """The gas table's interval columns: M_pl_lo, M_pl_hi, R_pl_lo, R_pl_hi (n_t,)."""
+        out = {}
+        for name in ("M_pl", "R_pl"):
+            out[f"{name}_lo"], out[f"{name}_hi"] = band(self.gas[name])
+        return out
+
+    def retention_intervals(self):
+        """The retention table's F_ret_lo, F_ret_hi, flattened snapshot-major (n m,)."""
+        lo, hi = band(self.retention)
+        return {"F_ret_lo": lo.ravel(), "F_ret_hi": hi.ravel()}
+
+
+def _unit_text(unit):
+    """A unit of :mod:`dcaf_extract.tables.schema` as a note writes it after a number."""
+    return {"": "", "solMass": " Msun", "km / s": " km/s"}.get(unit, f" {unit}")
+
+
+def _distinct(point, *others):
+    """``point`` and ``others`` written with 3 significant digits, or up to 6 where fewer
+    would write the point like one of the others it differs from."""
+    for digits in range(3, 7):
+        text = [f"{v:.{digits}g}" for v in (point, *others)]
+        if all(t != text[0] or v == point for t, v in zip(text[1:], others, strict=True)):
+            break
+    return text
+
+
+def _outside(point, lo, hi):
+    """The point lies outside [lo, hi] by more than rounding (1e-9 of its size)."""
+    tol = 1e-9 * abs(point)
+    return point < lo - tol or point > hi + tol
+
+
+def is_biased(point, lo, median, hi, *, fraction=BIAS_FRACTION):
+    """Whether an interval (lo, median, hi) is biased away from its point estimate: the
+    point lies outside [lo, hi], or further than ``fraction`` of the half-width from the
+    median (docs/method.md section 1.7.7). False where any of them is not finite."""
+    values = (point, lo, median, hi)
+    if not all(np.isfinite(v) for v in values):
+        return False
+    tol = 1e-9 * abs(point)
+    return bool(_outside(point, lo, hi) or abs(median - point) > fraction * 0.5 * (hi - lo) + tol)
+
+
+def percentile_summary(values, percentiles=INTERVAL_PERCENTILES):
+    """(lo, median, hi) of the finite ``values`` (NaN and infinite ones left out; they are
+    counted apart, docs/method.md section 1.7.7). Percentiles interpolate linearly
+    between order statistics. No finite value: NaNs.
+    """
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    if len(x) == 0:
+        return tuple(np.nan for _ in percentiles)
+    return tuple(float(q) for q in np.percentile(x, percentiles))
+
+
+def birth_arrays(records):
+    """The ``births`` dict of :func:`bootstrap_series` from birth records: ``r`` (pc, about
+    the analysis centre), ``velocity`` (km/s), ``mass`` (Msun), of the records that are
+    stars of their own (``records.counted`` where the records say: the point fits leave
+    out the stars merged into another)."""
+    keep = np.asarray(getattr(records, "counted", np.ones(records.n, dtype=bool)), dtype=bool)
+    return {
+        "r": np.linalg.norm(records.position[keep], axis=1),
+        "velocity": records.velocity[keep],
+        "mass": records.mass[keep],
+    }
+
+
+def bootstrap_series(
+    *,
+    times,
+    i0,
+    radii,
+    bins,
+    births,
+    f_cal,
+    n_resamples=DEFAULT_RESAMPLES,
+    seed=DEFAULT_SEED,
+    block=None,
+    gas_resampling="auto",
+    onset_residual="absolute",
+    dispersion_method="likelihood",
+    stars_per_bin=100,
+    Mdot=0.0,
+    point=None,
+    overdispersed=True,
+    region=None,
+    G=G_PC_KMS2_PER_MSUN,
+):
+    """Bootstrap distribution of the benchmark parameters of one series (module docstring).
+
+    Parameters
+    ----------
+    times : (n,) float
+        Snapshot times since t0, Myr (``times[i0] = 0``).
+    i0 : int
+        The onset snapshot.
+    radii : (m,) float
+        The fixed retention radii, pc.
+    bins : list of dict
+        Per snapshot, :func:`bin_statistics` with ``points`` = (r_1..r_m, r_cal,
+        region radius, total radius or inf), in that order.
+    births : dict
+        ``r`` (N,) birth radii (pc), ``velocity`` (N, 3) km/s, ``mass`` (N,) Msun.
+    f_cal : float
+    n_resamples, seed : int
+    block : int or None
+        Block length (snapshots) of the bootstrap over time; None = round(n_after^(1/3)),
+        0 = no resampling over time.
+    gas_resampling : {"auto", "elements", "mass"}
+    onset_residual, dispersion_method, stars_per_bin, Mdot
+        As the extraction's options.
+    point : dict, optional
+        The point estimates (the benchmark row; NaN where the data cannot give a
+        parameter): kept with the result, whose intervals, summary rows and notes are
+        about them (:meth:`BootstrapResult.summary_rows`; a NaN point gets no interval).
+    overdispersed : bool
+        Widen the draws of the masses inside each radius by sqrt(phi), phi the
+        clumpiness of the gas there (:func:`overdispersion`, from the octants of the bin
+        statistics; default True).
+    region : dict, optional
+        The region found from the stars, redrawn in every resample (docs/method.md
+        section 1.7.3): ``positions`` and ``mass``, per snapshot the stars (N_i, 3)
+        relative to its analysis centre (pc) and their masses; ``fraction``, the
+        stellar mass fraction of the region. Each resample displaces every snapshot's
+        centre by a normal draw of its scatter (:func:`center_scatter`, from the bin
+        statistics and the clumpiness phi of the draws), recomputes the region
+        radius (:func:`region_radius_draws`) and takes the gas at t0 inside it as its
+        resampled gas inside the data's region radius plus the data's gas between the
+        two radii, on the onset snapshot's region curve (``curve_radii``,
+        ``curve_mass``: the gas inside the region radius times
+        :data:`REGION_CURVE_FACTORS`). None:
+        the region radius is held fixed (given by the user, or about a fixed centre).
+
+    Returns
+    -------
+    BootstrapResult
+    """
+    n_b = int(n_resamples)
+    if n_b < 1:
+        raise ValueError(f"the bootstrap needs at least one resample, got {n_resamples!r}")
+    if gas_resampling not in GAS_RESAMPLING:
+        raise ValueError(f"gas resampling must be one of {GAS_RESAMPLING}, got {gas_resampling!r}")
+    times = np.asarray(times, dtype=float)
+    n = len(times)
+    if len(bins) != n:
+        raise ValueError(f"bootstrap: {len(bins)} bin statistics for {n} snapshots")
+    n_post = n - i0 - 1
+    block = default_block_length(n_post) if block is None else int(block)
+    # the first three streams are those of the bootstrap before the region was redrawn
+    gas_seq, time_seq, star_seq, centre_seq = np.random.SeedSequence(int(seed)).spawn(4)
+    drawn = np.stack(
+        [
+            resample_bins(b, n_b, np.random.default_rng(s), mode=gas_resampling)
+            for b, s in zip(bins, gas_seq.spawn(n), strict=True)
+        ],
+        axis=1,
+    )  # (B, n, k + 1) bin masses
+    data = np.stack([np.asarray(b["bin_mass"], dtype=float) for b in bins])
+    phi = overdispersion(bins) if overdispersed else np.ones((n, data.shape[1] - 1))
+    drawn = np.clip(data + widen_inside_radii(drawn - data, phi), 0.0, None)
+    enclosed = np.stack(
+        [enclosed_from_bins(drawn[:, i], b["bin_order"]) for i, b in enumerate(bins)], axis=1
+    )
+    weights = np.ones((n_b, n - i0), dtype=np.int64)
+    weights[:, 1:] = block_weights(n_post, block, n_b, np.random.default_rng(time_seq))
+    n_star = len(births["r"])
+    star_weights = np.random.default_rng(star_seq).multinomial(
+        n_star, np.full(n_star, 1.0 / n_star), size=n_b
+    )
+    region_draws = _region_draws(
+        bins[i0],
+        enclosed[:, i0],
+        len(radii),
+        region,
+        None if region is None else center_scatter(bins, phi),
+        n_b,
+        np.random.default_rng(centre_seq),
+    )
+    result = fit_resamples(
+        times=times,
+        i0=i0,
+        radii=radii,
+        enclosed=enclosed,
+        weights=weights,
+        births=births,
+        star_weights=star_weights,
+        f_cal=f_cal,
+        onset_residual=onset_residual,
+        dispersion_method=dispersion_method,
+        stars_per_bin=stars_per_bin,
+        Mdot=Mdot,
+        point=point,
+        region_radius=region_draws["radius"],
+        region_gas_t0=region_draws["gas_t0"],
+        G=G,
+    )
+    stats0 = bins[i0]
+    by_mass = gas_resampling == "mass" or (
+        gas_resampling == "auto" and bool(stats0.get("bin_spread", False))
+    )
+    q0 = float(np.sum(stats0["bin_mass2"]))
+    result.settings.update(
+        # what a resample draws at the onset: few parcels can leave a radius empty
+        onset_parcels=round(float(np.sum(stats0["bin_mass"])) ** 2 / q0)
+        if by_mass and q0 > 0
+        else int(np.sum(stats0["bin_count"])),
+        region=region_draws["settings"],
+        overdispersion=np.round(phi, 3).tolist(),  # (snapshot, sorted radius)
+        n_resamples=n_b,
+        seed=int(seed),
+        block=int(block),
+        gas_resampling=gas_resampling,
+        percentiles=list(INTERVAL_PERCENTILES),
+        interval_method="percentile",
+    )
+    return result
+
+
+def bin_points(stats):
+    """The ``points`` (k,) a :func:`bin_statistics` was computed at, in their given order."""
+    points = np.empty(len(stats["bin_edges"]))
+    points[np.asarray(stats["bin_order"])] = np.asarray(stats["bin_edges"], dtype=float)
+    return points
+
+
+def _region_draws(stats0, enclosed0, m, region, sigma, n_b, rng):
+    """Each resample's region radius and gas at t0 inside it (:func:`bootstrap_series`).
+
+    ``stats0`` the onset snapshot's bin statistics, ``enclosed0`` (B, k) its resampled
+    enclosed masses at their points, ``m`` the number of retention radii, ``sigma`` (n,)
+    the scatter of each snapshot's centre (:func:`center_scatter`). The gas inside a
+    resample's radius R is its resampled gas inside the data's region radius plus the
+    data's gas between the two radii (interpolated linearly in radius on the region
+    curve; beyond its ends, at the nearest end).
+    """
+    points = bin_points(stats0)
+    r_data = float(points[m + 1])
+    if region is None or sigma is None or not np.any(np.asarray(sigma) > 0):
+        return {
+            "radius": np.full(n_b, r_data),
+            "gas_t0": enclosed0[:, m + 1],
+            "settings": {"varied": False},
+        }
+    sigma = np.asarray(sigma, dtype=float)
+    offsets = sigma[None, :, None] * rng.standard_normal((n_b, len(sigma), 3))
+    radius = region_radius_draws(
+        region["positions"], region["mass"], offsets, fraction=float(region["fraction"])
+    )
+    m_data = float(enclosed_from_bins(stats0["bin_mass"], stats0["bin_order"])[m + 1])
+    x = np.append(np.asarray(region["curve_radii"], dtype=float), r_data)
+    y = np.append(np.asarray(region["curve_mass"], dtype=float), m_data)
+    order = np.argsort(x, kind="stable")
+    x, y = x[order], y[order]
+    outside = (radius < x[0]) | (radius > x[-1])
+    gas_t0 = enclosed0[:, m + 1] + (np.interp(radius, x, y) - m_data)
+    return {
+        "radius": radius,
+        "gas_t0": gas_t0,
+        "settings": {
+            "varied": True,
+            "center_sigma_pc": np.round(sigma, 4).tolist(),
+            "curve_radii_pc": np.round(x, 6).tolist(),
+            "outside_curve": int(np.sum(outside)),
+        },
+    }
+
+
+def fit_resamples(
+    *,
+    times,
+    i0,
+    radii,
+    enclosed,
+    weights,
+    births,
+    star_weights,
+    f_cal,
+    onset_residual="absolute",
+    dispersion_method="likelihood",
+    stars_per_bin=100,
+    Mdot=0.0,
+    point=None,
+    region_radius=None,
+    region_gas_t0=None,
+    G=G_PC_KMS2_PER_MSUN,
+):
+    """The fits of docs/method.md sections 1.3-1.5 on B resampled series at once.
+
+    Each is the point fit on the resampled series (:mod:`dcaf_extract.bootstrap.fits`):
+    a resample that draws every snapshot once, every gas bin at its own mass and every
+    star once gives the point estimates.
+
+    Parameters
+    ----------
+    times : (n,) float
+        Snapshot times since t0, Myr.
+    i0 : int
+        The onset snapshot.
+    radii : (m,) float
+        Retention radii, pc.
+    enclosed : (B, n, m + 3) float
+        Gas mass (Msun) inside r_1..r_m, r_cal, the region radius and the total radius,
+        per resample and snapshot.
+    weights : (B, n - i0) int
+        Multiplicity of each snapshot from t0 on (``weights[:, 0]`` = 1, the onset).
+    births : dict
+        ``r`` (N,) pc, ``velocity`` (N, 3) km/s, ``mass`` (N,) Msun.
+    star_weights : (B, N) int
+        Multiplicity of each birth record.
+    f_cal, onset_residual, dispersion_method, stars_per_bin, Mdot
+        The extraction's options.
+    point : dict, optional
+        Point estimates, kept with the result (:attr:`BootstrapResult.point`).
+    region_radius : (B,) float, optional
+        Each resample's region radius, pc (None: NaN, not counted as a failure).
+    region_gas_t0 : (B,) float, optional
+        Each resample's gas at t0 inside its region radius, Msun (None: the enclosed
+        mass at the region radius of ``enclosed``).
+
+    Returns
+    -------
+    BootstrapResult (``settings`` holds ``n_failed``, ``failed`` and ``degenerate``)
+    """
+    times = np.asarray(times, dtype=float)
+    radii = np.asarray(radii, dtype=float)
+    enclosed = np.asarray(enclosed, dtype=float)
+    weights = np.asarray(weights)
+    n_b, n = enclosed.shape[:2]
+    m = len(radii)
+    after_i = np.arange(i0, n)
+    e0 = enclosed[:, i0, :m]
+    r_pl0 = fit_onset_radius_batch(radii, e0, onset_residual=onset_residual)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # no onset gas inside a radius (a resample of few cells): no retention there
+        f_ret = np.where(e0[:, None, :] > 0, enclosed[:, :, :m] / e0[:, None, :], np.nan)
+        cal = enclosed[:, :, m] / enclosed[:, i0, m][:, None]
+
+    # per-snapshot fits of the snapshots at and after t0
+    k = len(after_i)
+    rows_f = f_ret[:, after_i, :].reshape(n_b * k, m)
+    r_pl, s = fit_retention_batch(radii, rows_f, np.repeat(r_pl0, k), np.repeat(e0, k, axis=0))
+    r_pl, s = r_pl.reshape(n_b, k), s.reshape(n_b, k)
+
+    # global mass M0 (gasfit.fit_global_mass) over the usable snapshots drawn
+    h = s[:, :, None] * plummer.enclosed_fraction(radii[None, None, :], r_pl[:, :, None])
+    e_after = enclosed[:, after_i, :m]
+    m0 = np.full(n_b, np.nan)
+    usable = np.isfinite(r_pl) & (weights > 0)
+    for rows, idx in expanded_groups(np.where(usable, weights, 0)):
+        hh = h[rows[:, None], idx].reshape(len(rows), -1)
+        yy = e_after[rows[:, None], idx].reshape(len(rows), -1)
+        den = np.sum(hh * hh, axis=1)
+        m0[rows] = np.divide(
+            np.sum(yy * hh, axis=1), den, out=np.full(len(rows), np.nan), where=den > 0
+        )
+
+    two = fit_two_phase_batch(
+        times[after_i],
+        weights,
+        radii,
+        f_ret[:, after_i, :],
+        cal[:, after_i],
+        r_pl0=r_pl0,
+        m0=m0,
+        f_cal=f_cal,
+        Mdot=Mdot,
+    )
+
+    # birth fits
+    r_star_in = np.asarray(births["r"], dtype=float)
+    v_star = np.asarray(births["velocity"], dtype=float).reshape(-1, 3)
+    w_star = np.asarray(star_weights)
+    n_drawn = np.sum(np.where(r_star_in[None, :] > 0, w_star, 0), axis=1)
+    r_star = fit_plummer_radius_weighted(r_star_in, w_star)
+    if dispersion_method == "likelihood":
+        sigma0, kappa = fit_dispersion_weighted(r_star_in, v_star, w_star, r_star)
+        few = n_drawn < 3
+    else:
+        sigma0, kappa = np.full(n_b, np.nan), np.full(n_b, np.nan)
+        few = n_drawn < max(3, 2 * int(stars_per_bin))
+        for b in np.nonzero(np.isfinite(r_star) & ~few)[0]:
+            idx = np.repeat(np.arange(len(r_star_in)), w_star[b])
+            try:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    sigma0[b], kappa[b] = fit_dispersion_profile(
+                        r_star_in[idx],
+                        v_star[idx],
+                        r_star[b],
+                        method=dispersion_method,
+                        stars_per_bin=stars_per_bin,
+                    )
+            except ValueError:  # no velocity dispersion among the stars drawn
+                pass
+    m_star = float(np.sum(births["mass"]))
+    region_t0 = enclosed[:, i0, m + 1] if region_gas_t0 is None else np.asarray(region_gas_t0)
+    region_r = np.full(n_b, np.nan) if region_radius is None else np.asarray(region_radius)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r_cl = r_pl0 / R_PL0_OVER_R_CL
+        draws = {
+            **two,
+            "t_ff": np.pi * np.sqrt(r_cl**3 / (8.0 * G * m0)) * MYR_PER_PC_PER_KMS,
+            "SFE": m_star / m0,
+            "R_pl0": r_pl0,
+            "M0": m0,
+            "R_pl_star": r_star,
+            "sigma0": sigma0,
+            "kappa_sigma": kappa,
+            "eta_r": r_star / r_pl0,
+            "eta_sigma": sigma0 / np.sqrt(G * m0 / r_pl0),
+            "region_radius": region_r,
+            "M_gas_region_t0": region_t0,
+            "M_gas_total_t0": enclosed[:, i0, m + 2],
+            "SFE_region": np.where(region_t0 > 0, m_star / region_t0, np.nan),
+        }
+    draws = {name: np.asarray(draws[name], dtype=float) for name in PARAMETERS}
+    onset = ~np.isfinite(r_pl0)
+    causes = {
+        "no_onset_gas_inside_a_radius": onset,
+        "M0_undefined": ~onset & ~(np.isfinite(m0) & (m0 > 0)),
+        "f_cal_F_ret_max_ge_1": two["peak_exceeds_plummer"],
+        "no_snapshot_after_peak": two["no_snapshot_after_peak"],
+        "t_ge_at_t0": two["peak_at_t0"],
+        "too_few_stars": few,
+        "no_velocity_dispersion": ~few & np.isfinite(r_star) & ~np.isfinite(sigma0),
+        "no_gas_in_the_region": ~(region_t0 > 0),
+        "region_not_drawn": np.full(n_b, region_radius is None),
+    }
+    # a resample fails where a fit is undefined (NaN), tau_col = inf (no contraction)
+    # and the region radius (no fit) aside; why: the onset fit (no onset gas inside a
+    # retention radius: a resample of few coarse cells), else the two-phase fit (no
+    # snapshot after the peak, or f_cal F_ret,max >= 1), else another fit (the birth
+    # fits, M0)
+    fits = [p for p in PARAMETERS if p != "region_radius"]
+    failed = np.any(np.column_stack([np.isnan(draws[p]) for p in fits]), axis=1)
+    two_phase = np.any(
+        np.column_stack([np.isnan(draws[p]) for p in ("t_ge", "F_ret_max", "t_exp", "R_pl_ge")]),
+        axis=1,
+    )
+    reasons = {
+        "no_onset_gas_inside_a_radius": int((failed & onset).sum()),
+        "two_phase_fit": int((failed & ~onset & two_phase).sum()),
+        "other": int((failed & ~onset & ~two_phase).sum()),
+    }
+    return BootstrapResult(
+        draws=draws,
+        gas={"R_pl": r_pl, "S": s, "M_pl": m0[:, None] * s},
+        retention=f_ret,
+        settings={
+            "n_failed": int(failed.sum()),
+            "failed": reasons,
+            "degenerate": degenerate_reasons(draws, causes),
+        },
+        point=None if point is None else {p: float(point[p]) for p in PARAMETERS if p in point},
+    )
+
+
+def degenerate_reasons(draws, causes):
+    """Parameter -> {reason: number of resamples}, over the resamples whose value of the
+    parameter is not finite; each such resample counted under the first of the
+    parameter's reasons (:data:`DEGENERATE_REASONS`) that holds for it, else
+    ``"undefined"``. ``causes``: reason -> (B,) bool. Parameters without any are left out.
+    """
+    out = {}
+    for name, values in draws.items():
+        bad = ~np.isfinite(np.asarray(values, dtype=float))
+        if not bad.any():
+            continue
+        counts = {}
+        left = bad.copy()
+        for reason in _CAUSES.get(name, ()):
+            hit = left & causes[reason]
+            if hit.any():
+                counts[reason] = int(hit.sum())
+            left &= ~hit
+        if left.any():
+            counts["undefined"] = int(left.sum())
+        out[name] = counts
+    return out
+
+
+# --------------------------------------------------------------------- tables
+
+
+def interval_values(summary):
+    """``{<name>_lo, <name>_median, <name>_hi: value}`` from :meth:`BootstrapResult.summary`."""
+    out = {}
+    for name, (lo, med, hi) in summary.items():
+        k_lo, k_med, k_hi = interval_names(name)
+        out[k_lo], out[k_med], out[k_hi] = lo, med, hi
+    return out
+
+
+def band(values, axis=0):
+    """(lo, hi): the 16th and 84th percentiles of ``values`` along ``axis``, NaN ignored."""
+    x = np.asarray(values, dtype=float)
+    with np.errstate(invalid="ignore"):
+        if np.all(np.isnan(x)):
+            shape = np.delete(np.array(x.shape), axis)
+            return np.full(shape, np.nan), np.full(shape, np.nan)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns give NaN
+            lo, hi = np.nanpercentile(
+                x, [INTERVAL_PERCENTILES[0], INTERVAL_PERCENTILES[2]], axis=axis
+            )
+    return lo, hi
+
+
+def check_bootstrap_options(options):
+    """ValueError naming the option when the bootstrap options of ``options`` are bad."""
+    n = options.bootstrap
+    if isinstance(n, bool) or int(n) != n or n < 0:
+        raise ValueError(f"--bootstrap (bootstrap) must be a whole number >= 0, got {n!r}")
+    if n == 1:
+        raise ValueError("--bootstrap (bootstrap) needs at least 2 resamples (or 0 for none)")
+    seed = options.bootstrap_seed
+    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+        raise ValueError(
+            f"--bootstrap-seed (bootstrap_seed) must be a whole number >= 0, got {seed!r}"
+        )
+    block = options.bootstrap_block
+    if block is not None and (isinstance(block, bool) or int(block) != block or block < 0):
+        raise ValueError(
+            f"--bootstrap-block (bootstrap_block) must be a whole number >= 0, got {block!r}"
+        )
+    if options.gas_resampling not in GAS_RESAMPLING:
+        raise ValueError(
+            f"--gas-resampling (gas_resampling) must be one of {', '.join(GAS_RESAMPLING)}, "
+            f"got {options.gas_resampling!r}"
+        )

@@ -1,0 +1,14 @@
+"""The extraction of a series (docs/method.md sections 1.1-1.9; docs/design.md,
+"Extraction").
+
+- ``extraction``: ``run_extraction`` and ``ExtractOptions`` (re-exported here);
+- ``passes``: the passes over the snapshots; ``cache``: the per-snapshot cache;
+  ``series_fits``: the series-level fits; ``table_assembly``: the tables written all or
+  none; ``workers``: the process pool; ``progress``: progress reports.
+
+May import every stage before it: ``snapshot``, ``formats``, ``analysis``, ``fits``,
+``bootstrap``, ``tables``.
+"""
+
+from .extraction import *  # noqa: F403
+from .extraction import __all__  # noqa: F401

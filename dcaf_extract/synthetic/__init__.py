@@ -1,0 +1,12 @@
+"""Synthetic snapshot series in the real on-disk layouts, whose right answers are known.
+
+- ``series``: ``write_series`` and the truth file (re-exported here);
+- ``plans``: ideal and rough plans; ``gas``, ``stars``: their gas and stars; ``rough``:
+  clumpy, drifting clouds; ``planted``: the values a series was made with;
+- ``writers``: the GIZMO and FLASH writers.
+
+May import: ``models``, ``formats`` (unit tables), ``snapshot``, ``fits``, ``tables``.
+"""
+
+from .series import *  # noqa: F403
+from .series import __all__  # noqa: F401

@@ -1,0 +1,8 @@
+"""The ``dcaf-sim`` command line: ``main`` (re-exported here), ``commands`` (one module
+per subcommand) and ``demo`` (the main job on the built-in synthetic data).
+
+May import every other part of dcaf_sim.
+"""
+
+from .main import *  # noqa: F403
+from .main import __all__  # noqa: F401

@@ -1,0 +1,9 @@
+"""Star formation: the stars to be born, when, where and how fast (docs/method.md
+section 2.2). ``plans``: ``gradual``, ``gradual_from_births``, ``virial`` ->
+``BirthPlan`` (re-exported here). Pure numpy.
+
+May import: ``dcaf_extract.models``, ``dcaf_sim.gas``.
+"""
+
+from .plans import *  # noqa: F403
+from .plans import __all__  # noqa: F401

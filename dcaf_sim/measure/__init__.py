@@ -1,0 +1,11 @@
+"""Measurements of runs (docs/method.md section 2.5).
+
+- ``core``: the pure measurements (re-exported here); ``analysis``: RUN.h5 ->
+  measurements; ``columns``: their columns; ``ensemble``: over realizations;
+  ``binaries``: bound pairs; ``local_density``.
+
+May import: ``run.runfile``, ``dcaf_extract.models``.
+"""
+
+from .core import *  # noqa: F403
+from .core import __all__  # noqa: F401

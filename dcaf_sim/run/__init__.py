@@ -1,0 +1,14 @@
+"""One coupled run (docs/method.md section 2.3; docs/design.md, "Runs").
+
+- ``model``: ``run_model`` (re-exported here); ``plan``: the background, births and
+  schedule from the config alone; ``steps``: what happens at the end of every drift;
+  ``bridge``: the background as a Bridge partner; ``runfile``: RUN.h5; ``resume``.
+
+May import: ``config``, ``gas``, ``formation``, ``integrators``, ``dcaf_sim.timesteps``
+and ``dcaf_sim.amuse_env``. AMUSE is imported only here (``bridge``, ``model``,
+``steps``), in ``dcaf_sim.amuse_env``, ``dcaf_sim.integrators`` and
+``dcaf_sim.observe.stellar_evolution``.
+"""
+
+from .model import *  # noqa: F403
+from .model import __all__  # noqa: F401

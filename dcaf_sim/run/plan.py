@@ -1,0 +1,126 @@
+"""What a run is made of before it starts: its background, BirthPlan and Schedule.
+
+All three follow from the config alone (the BirthPlan from its seed), so a
+resumed run rebuilds exactly the ones it started with (:mod:`dcaf_sim.run`).
+Pure numpy.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dcaf_sim import formation, timesteps
+
+__all__ = ["Schedule", "make_background", "make_birth_plan", "make_schedule", "read_births_table"]
+
+
+def make_background(gas):
+    """The background of a ``[gas]`` config (:class:`dcaf_sim.config.GasConfig`), built once."""
+    return gas.background
+
+
+def read_births_table(path):
+    """The ``[stars] births`` table (a births.ecsv); its errors name that key."""
+    from dcaf_extract.tables import read_births
+
+    try:
+        return read_births(path)
+    except ValueError as exc:
+        raise ValueError(f"[stars] births: {exc}") from None
+
+
+def make_birth_plan(config, background):
+    """The BirthPlan of a config, seeded by ``config.run.seed``."""
+    s = config.stars
+    rng = np.random.default_rng(config.run.seed)
+    gas_mass0 = float(background.mass(0.0))
+    gas_radius0 = float(background.scale_radius(0.0))
+    if s.start == "virial":
+        return formation.virial(
+            mass_total=s.mass_total,
+            n_stars=s.n_stars,
+            imf=s.imf,
+            gas_mass=gas_mass0,
+            gas_scale_radius=gas_radius0,
+            rng=rng,
+            profile=background.profile,
+        )
+    phase = {
+        "eta_r": s.eta_r,
+        "eta_sigma": s.eta_sigma,
+        "kappa_sigma": s.kappa_sigma,
+        "gas_mass0": gas_mass0,
+        "gas_scale_radius0": gas_radius0,
+    }
+    if s.births is not None:
+        births = read_births_table(s.births)
+        return formation.gradual_from_births(
+            births, masses=s.births_masses, phase_space=s.births_phase_space, rng=rng, **phase
+        )
+    t_end = s.t_form_end if s.t_form_end is not None else config.gas.t_ge
+    return formation.gradual(
+        mass_total=s.mass_total,
+        n_stars=s.n_stars,
+        imf=s.imf,
+        t_start=s.t_form_start,
+        t_end=t_end,
+        rng=rng,
+        **phase,
+    )
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Output times, the Bridge step of each output interval, each star's entry time.
+
+    Attributes
+    ----------
+    output_times : (n_out + 1,) Myr, k dt_output
+    dt_bridge : (n_out,) Myr, powers of two, step of the interval ending at output k+1
+    entry : (n_stars,) Myr, first Bridge boundary >= t_birth (0 for t_birth <= 0,
+        inf for stars born after t_end); non-decreasing like t_birth
+    """
+
+    output_times: np.ndarray
+    dt_bridge: np.ndarray
+    entry: np.ndarray
+
+    @property
+    def n_outputs(self):
+        """Number of output intervals."""
+        return self.dt_bridge.size
+
+
+def make_schedule(config, background, plan):
+    """The :class:`Schedule` of a run (depends on the config, background and BirthPlan)."""
+    r = config.run
+    t_birth = plan.t_birth
+    t_cross = timesteps.crossing_time(plan.mass, plan.position, plan.velocity)
+    n_out = r.n_outputs
+    times = np.arange(n_out + 1) * r.dt_output
+    if r.dt_bridge == "auto":
+        dt = np.array(
+            [
+                timesteps.bridge_step(
+                    background,
+                    times[k],
+                    times[k + 1],
+                    eta=r.eta_bridge,
+                    dt_min=r.dt_bridge_min,
+                    dt_max=r.bridge_max,
+                    t_cross=t_cross,
+                )
+                for k in range(n_out)
+            ]
+        )
+    else:
+        dt = np.full(n_out, float(r.dt_bridge))
+    t_birth = np.asarray(t_birth, dtype=float)
+    entry = np.full(t_birth.shape, np.inf)
+    entry[t_birth <= 0] = 0.0
+    inside = (t_birth > 0) & (t_birth <= times[-1])
+    k = np.clip(np.ceil(t_birth[inside] / r.dt_output).astype(int) - 1, 0, n_out - 1)
+    step = dt[k]
+    t_k = times[k]
+    entry[inside] = t_k + np.ceil((t_birth[inside] - t_k) / step) * step
+    return Schedule(output_times=times, dt_bridge=dt, entry=entry)
