@@ -1,6 +1,8 @@
 """Bootstrap intervals of the extraction's parameters (docs/method.md section 1.7).
 
-- ``series``: the series driver and the intervals (re-exported here);
+- ``series``: the series driver (re-exported here, with every public name of the
+  others); ``intervals``: what the resamples give each parameter, their bias and
+  the resamples without a value;
 - ``resampling``: the resampling schemes; ``fits``: the batched fits, the point fits'
   own steps on many resamples; ``calibration``: coverage on synthetic series.
 
