@@ -7,7 +7,7 @@ the pairing of plot and particle files, the leaf cells of the grid read with h5p
 yt, cgs units) are :mod:`dcaf_extract.formats.flash`; this module adds what TORCH's
 runs hold.
 
-Gas: the leaf cells of the PARAMESH grid (:func:`dcaf_extract.formats.flash.read_gas`):
+Gas: the leaf cells of the PARAMESH grid (:func:`dcaf_extract.formats.flash_cells.read_gas`):
 position = cell centre, mass = ``dens`` x cell volume, density ``dens``, potential
 ``gpot`` (``bgpt``, the stars' potential on the grid, is returned in
 ``Snapshot.meta["bgpt"]`` when asked for), smoothing length = cell edge.
@@ -43,7 +43,7 @@ from ..snapshot import (
     SnapshotValueError,
     StarData,
 )
-from . import DEFAULT_ENGINE, STAR_SOURCES, check_engine, flash
+from . import DEFAULT_ENGINE, STAR_SOURCES, check_engine, flash, flash_cells
 from .flash import (
     AUTO,
     DENS_CGS_PER_MSUN_PC3,
@@ -463,7 +463,7 @@ def read_summary(
     """
     path, is_plot, part_path = _locate(path, star_source, particle_file)
     _, chk_particles, _ = flash.check_files(path, part_path)
-    n_gas, m_gas, lo, hi = flash.leaf_gas_summary(path, chunk_blocks=chunk_blocks)
+    n_gas, m_gas, lo, hi = flash_cells.leaf_gas_summary(path, chunk_blocks=chunk_blocks)
     counts = _particle_counts(path, is_plot, part_path, chk_particles, star_source)
     n_stars, m_star, n_sinks = counts
     return {
@@ -580,7 +580,7 @@ def read_snapshot(
     check_engine(engine)
     path, is_plot, part_path = _locate(path, star_source, particle_file)
     has_gpot, chk_particles, precision = flash.check_files(path, part_path)
-    gas, grid = flash.read_gas(path, part_path, has_gpot, with_bgpt=with_bgpt, engine=engine)
+    gas, grid = flash_cells.read_gas(path, part_path, has_gpot, with_bgpt=with_bgpt, engine=engine)
     with flash.open_file(path) as f:
         prescribed = bool(f.attrs.get(PRESCRIBED_ATTRIBUTE, 0))
     meta = {

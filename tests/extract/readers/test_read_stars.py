@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dcaf_extract import synthetic
-from dcaf_extract.formats import flash, gadget_read, starforge
+from dcaf_extract.formats import flash_cells, gadget_read, starforge
 from dcaf_extract.formats import torch as tf
 from dcaf_extract.snapshot.series import SnapshotSeries
 
@@ -97,8 +97,8 @@ def test_torch_read_stars_reads_no_grid_data(torch_series, monkeypatch):
     def boom(*args, **kwargs):
         raise AssertionError("grid data read")
 
-    monkeypatch.setattr(flash, "read_cells_h5py", boom)
-    monkeypatch.setattr(flash, "read_cells_yt", boom)
+    monkeypatch.setattr(flash_cells, "read_cells_h5py", boom)
+    monkeypatch.setattr(flash_cells, "read_cells_yt", boom)
     snap = tf.read_stars(torch_series.paths[2])
     assert snap.stars.n > 0 and snap.gas.n == 0
 
