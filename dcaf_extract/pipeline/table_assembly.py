@@ -28,7 +28,8 @@ __all__ = [
     "write_tables",
 ]
 
-#: The gas-budget columns of retention.ecsv (:func:`dcaf_extract.pipeline.series_fits.gas_budget`).
+#: The gas-budget columns of retention.ecsv
+#: (:func:`dcaf_extract.pipeline.series_checks.gas_budget`).
 RETENTION_BUDGET = ("M_gas", "M_star", "dM_gas", "dM_star", "Mdot_flow", "dM_flow", "dM_other")
 
 
