@@ -18,7 +18,7 @@ from dcaf_extract.analysis.shells import (
     shell_volumes,
 )
 from dcaf_extract.models import plummer
-from dcaf_extract.tables.atomic_write import scratch_directory
+from dcaf_extract.tables.atomic_write import remove_stale_scratch, scratch_directory
 
 __all__ = [
     "RETENTION_BUDGET",
@@ -141,6 +141,8 @@ def write_tables(outdir, series, options, passes, fit, *, extra_meta=None):
         },
     )
     m_ret = len(radii)
+    # what a run killed while writing its tables left (every table, profiles.h5): gone
+    remove_stale_scratch(outdir, "tables")
     tmp = scratch_directory(outdir, "tables")
     files = {}
     try:

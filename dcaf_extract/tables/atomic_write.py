@@ -18,11 +18,13 @@ import errno
 import os
 import secrets
 import shutil
+import socket
 from pathlib import Path
 
 __all__ = [
     "atomic_directory",
     "atomic_file",
+    "remove_stale_scratch",
     "scratch_directory",
     "write_bytes",
     "write_text",
@@ -122,12 +124,50 @@ def atomic_directory(path, *, replace=False):
             shutil.rmtree(tmp)
 
 
-def scratch_directory(parent, name="scratch"):
-    """A new, empty, hidden directory in ``parent`` for work files (0o777 & ~umask).
+def _owner_tag():
+    """``<host>-<pid>``: who made a scratch directory (its name carries it)."""
+    return f"{socket.gethostname()}-{os.getpid()}"
 
-    The caller moves what it keeps out of it and removes it.
+
+def scratch_directory(parent, name="scratch"):
+    """A new, empty, hidden directory in ``parent`` for work files (0o777 & ~umask),
+    named ``.<name>.<host>-<pid>.<random>.tmp``.
+
+    The caller moves what it keeps out of it and removes it. A process killed before it
+    could (SIGKILL, a node lost) leaves it behind: :func:`remove_stale_scratch` removes
+    those of processes of this host that are gone.
     """
-    return _new_directory(Path(parent) / name)
+    return _new_directory(Path(parent) / f"{name}.{_owner_tag()}")
+
+
+def remove_stale_scratch(parent, name="scratch"):
+    """Remove the scratch directories ``name`` in ``parent`` that processes of this host
+    left behind and that are no longer running (by their pid); return their paths.
+
+    Directories of other hosts are left alone (the process may run there: a shared file
+    system), as are those of running processes.
+    """
+    host = socket.gethostname()
+    removed = []
+    for path in Path(parent).glob(f".{name}.*.tmp"):
+        tag = path.name[len(name) + 2 :].rsplit(".", 2)[0]
+        owner, _, pid = tag.rpartition("-")
+        if owner != host or not pid.isdigit() or _running(int(pid)):
+            continue
+        shutil.rmtree(path, ignore_errors=True)
+        removed.append(path)
+    return removed
+
+
+def _running(pid):
+    """Whether process ``pid`` exists on this host."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's: it exists
+        return True
+    return True
 
 
 def write_bytes(path, data, *, fsync=False):

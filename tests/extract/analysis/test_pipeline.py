@@ -220,3 +220,27 @@ def test_interrupted_run_resumes_to_identical_tables(extracted, npz_dir, tmp_pat
     assert res.reads == len(TIMES) - 9  # only the snapshots not finished before
     for name in ("benchmark.ecsv", "gas_table.ecsv", "births.ecsv", "retention.ecsv"):
         assert (target / name).read_bytes() == (out / name).read_bytes()
+
+
+def test_a_rerun_removes_what_a_killed_run_left_while_writing_its_tables(npz_dir, tmp_path):
+    """A run killed (SIGKILL) while writing its tables leaves its hidden scratch folder;
+    the next run into the same directory removes it, and leaves one of a running process
+    or of another host alone."""
+    import os
+    import socket
+    import subprocess
+
+    out = tmp_path / "out"
+    out.mkdir()
+    host = socket.gethostname()
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    stale = out / f".tables.{host}-{dead.pid}.0a1b2c3d.tmp"
+    alive = out / f".tables.{host}-{os.getpid()}.0a1b2c3e.tmp"
+    elsewhere = out / ".tables.another-node-12345.0a1b2c3f.tmp"
+    for d in (stale, alive, elsewhere):
+        d.mkdir()
+        (d / "benchmark.ecsv").write_text("partial")
+    run_extraction(NpzSeries(npz_dir[0]), out)
+    # the stale one is gone, and the run's own scratch folder too once its tables are in
+    assert set(out.glob(".tables.*.tmp")) == {alive, elsewhere}
