@@ -3,7 +3,8 @@
 A :class:`Registry` maps names (what a config or the command line says) to the
 things they name: N-body integrators (:data:`dcaf_sim.integrators.INTEGRATORS`),
 gas profiles and time laws (:data:`dcaf_sim.gas.PROFILES`,
-:data:`dcaf_sim.gas.LAWS`) and grid presets (:data:`dcaf_sim.grid.presets.PRESETS`).
+:data:`dcaf_sim.gas.LAWS`), birth models (:data:`dcaf_sim.formation.BIRTH_MODELS`) and
+grid presets (:data:`dcaf_sim.grid.presets.PRESETS`).
 Command-line choices, config validation, defaults, citations and provenance are
 read from these registries, never from a list of their own.
 

@@ -16,6 +16,7 @@ Which snapshot is read when, in which process, and the cache of the results are
 """
 
 import functools
+import logging
 
 import numpy as np
 
@@ -27,6 +28,8 @@ from dcaf_extract.analysis.shells import radial_profile, shell_volumes
 from dcaf_extract.bootstrap import N_SECTORS, octant_index
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN, MYR_PER_PC_PER_KMS
 from dcaf_extract.fits.gasfit import fit_onset_radius, fit_retention_snapshot
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "analyse_gas",
@@ -80,16 +83,31 @@ def star_records(snapshot, center, *, region_fraction=DEFAULT_REGION_FRACTION):
 
 
 def cell_sizes(snapshot, mode="auto"):
-    """Cell sizes (pc) to spread gas masses over, or None for point masses (``cell_mass``)."""
+    """Cell sizes (pc) to spread gas masses over, or None for point masses (``cell_mass``).
+
+    Cells without a size in the file (a moving-mesh code's Voronoi cells: AREPO writes
+    none) get the edge of the cube of their volume, (mass / density)^(1/3), and a log
+    line says so once per process.
+    """
     h = snapshot.gas.smoothing_length
     cells = formats.snapshot_gas_elements(snapshot) == "cells"
     if mode == "points" or (mode == "auto" and not cells):
         return None
     if h is None:
-        if mode == "spread":
-            raise ValueError(f"{snapshot.path}: cell_mass='spread' needs cell sizes")
-        return None
+        gas = snapshot.gas
+        if not _SIZED_BY_VOLUME:
+            log.warning(
+                "%s: the gas cells have no size in the file: each is spread over the cube of "
+                'its volume, (mass / density)^(1/3) (docs/design.md, "Adding a reader")',
+                snapshot.path,
+            )
+            _SIZED_BY_VOLUME.append(str(snapshot.path))
+        return np.cbrt(np.asarray(gas.mass, dtype=float) / np.asarray(gas.density, dtype=float))
     return np.asarray(h, dtype=float)
+
+
+#: the first snapshot whose cells were sized by their volume (the log line is said once)
+_SIZED_BY_VOLUME = []
 
 
 def gas_fields_needed(cell_mass, code=None):

@@ -11,7 +11,9 @@ A format module provides
 - ``CODE``: the code name stored in :attr:`dcaf_extract.snapshot.Snapshot.code`;
 - ``GAS_ELEMENTS``: ``"particles"`` (point masses: SPH) or ``"cells"`` (volumes with a
   size: AMR grids, moving meshes), or None where each dataset says (then
-  ``snapshot.meta["amr"]``); the extraction spreads the masses of cells over their size;
+  ``snapshot.meta["gas_elements"]``, or ``snapshot.meta["amr"]``); the extraction
+  spreads the masses of cells over their size (``GasData.smoothing_length``: a reader
+  of cells gives it, from the cells' volumes where the file has no size);
 - ``OPTIONS``: the :meth:`~dcaf_extract.snapshot.series.SnapshotSeries.open` options its functions
   take (of :data:`SERIES_OPTIONS`); the command line refuses the others;
 - ``scan(directory, **options) -> membership.Scan``: the directory's members (every
@@ -216,11 +218,14 @@ def snapshot_gas_elements(snapshot):
     """What the gas of one :class:`~dcaf_extract.snapshot.Snapshot` is made of.
 
     Its format's declaration (:func:`gas_elements`), else what the snapshot says
-    (``meta["amr"]``: "cells" when true, "particles" when false), else None.
+    (``meta["gas_elements"]``, or ``meta["amr"]``: "cells" when true, "particles" when
+    false), else None.
     """
     declared = gas_elements(snapshot.code)
     if declared is not None:
         return declared
+    if snapshot.meta.get("gas_elements") in ("cells", "particles"):
+        return snapshot.meta["gas_elements"]
     if "amr" in snapshot.meta:
         return "cells" if snapshot.meta["amr"] else "particles"
     return None

@@ -18,6 +18,13 @@ Example, an AREPO run (gas cells are particles of type PartType0, stars PartType
 and a grid code (RAMSES, Enzo) with yt's derived cell fields: the default ``FieldMap()``
 (``("gas", "mass")``, ``("gas", "x")`` ..., ``("gas", "density")``) with ``star_type``
 set to the code's star particle type.
+
+Gas elements. The gas of a grid dataset, and of a moving-mesh code's (AREPO's Voronoi
+cells, which yt indexes as particles: :data:`MOVING_MESH_CLASSES`), is cells, whose
+masses the extraction spreads over their size (``meta["gas_elements"]``,
+:func:`dcaf_extract.formats.snapshot_gas_elements`); SPH particles are points. A cell
+whose size the field map does not give (``gas_smoothing_length``) gets the edge of a
+cube of its volume, (mass / density)^(1/3), and a warning says so once per directory.
 """
 
 import functools
@@ -38,11 +45,13 @@ __all__ = [
     "TIME_DATASET",
     "CODE",
     "GAS_ELEMENTS",
+    "MOVING_MESH_CLASSES",
     "OPTIONS",
     "FieldMap",
     "load_field_map",
     "load_frontends",
     "find_snapshots",
+    "gas_elements_of",
     "is_snapshot",
     "load",
     "read_dataset",
@@ -58,8 +67,12 @@ TIME_DATASET = "current_time"
 
 CODE = "yt"
 
-#: Grid or particles, whatever the dataset is: each snapshot says (``meta["amr"]``).
+#: Cells or particles, whatever the dataset is: each snapshot says (``meta["gas_elements"]``).
 GAS_ELEMENTS = None
+
+#: yt dataset classes (and their subclasses) whose gas "particles" are the cells of a
+#: moving mesh: volumes with a size, not points
+MOVING_MESH_CLASSES = ("ArepoHDF5Dataset",)
 
 #: The :meth:`~dcaf_extract.snapshot.series.SnapshotSeries.open` options this reader takes.
 OPTIONS = ("field_map", "index_dir")
@@ -409,6 +422,11 @@ def read_dataset(ds, *, field_map=None, center=None, path=None):
             path=path,
             sources={k: Source(path, names[f"gas.{k}"]) for k in gas},
         )
+        elements = gas_elements_of(ds)
+        if elements == "cells" and "smoothing_length" not in gas:
+            gas["smoothing_length"] = np.cbrt(gas["mass"] / gas["density"])
+            names["gas.smoothing_length"] = f"({names['gas.mass']} / {names['gas.density']})^(1/3)"
+            _note_cell_sizes(path, type(ds).__name__)
         stars, star_names = _read_stars(ds, ad, fm, path)
         names.update(star_names)
     if center is None:
@@ -423,7 +441,8 @@ def read_dataset(ds, *, field_map=None, center=None, path=None):
         meta={
             "yt_class": type(ds).__name__,
             "field_map": fm.to_dict(),
-            # a grid's cells are volumes (their masses spread over their size), not points
+            # cells are volumes (their masses spread over their size), not points
+            "gas_elements": elements,
             "amr": not _is_particle_dataset(ds),
             "sources": names,
             "checked": True,
@@ -444,6 +463,31 @@ def _is_particle_dataset(ds):
     from yt.data_objects.static_output import ParticleDataset
 
     return isinstance(ds, ParticleDataset)
+
+
+def gas_elements_of(ds):
+    """What the gas of a yt dataset is made of: "cells" (a grid, or a moving mesh:
+    :data:`MOVING_MESH_CLASSES`) or "particles"."""
+    moving_mesh = any(c.__name__ in MOVING_MESH_CLASSES for c in type(ds).__mro__)
+    return "cells" if moving_mesh or not _is_particle_dataset(ds) else "particles"
+
+
+#: directories already told that their cell sizes come from the cell volumes
+_CELL_SIZES_NOTED = set()
+
+
+def _note_cell_sizes(path, kind):
+    """Warn (once per directory) that the cells of ``path`` are sized from their volumes."""
+    where = str(Path(path).resolve().parent)
+    if where in _CELL_SIZES_NOTED:
+        return
+    _CELL_SIZES_NOTED.add(where)
+    log.warning(
+        "%s: its gas is cells (%s) and the field map gives no gas_smoothing_length: each "
+        "cell's size is the edge of a cube of its volume, (mass / density)^(1/3)",
+        path,
+        kind,
+    )
 
 
 def _field_name(spec):

@@ -3,8 +3,8 @@
 paths relative to a config; ``parameters``: one declared key; ``bootstrap_draws``:
 configs from an extraction's bootstrap.
 
-May import: ``dcaf_sim.gas``, ``dcaf_sim.integrators`` (their keys),
-``dcaf_sim.registry``, ``dcaf_extract.tables``.
+May import: ``dcaf_sim.gas``, ``dcaf_sim.integrators``, ``dcaf_sim.formation`` (their
+keys), ``dcaf_sim.registry``, ``dcaf_extract.tables``.
 """
 
 from .run_config import *  # noqa: F403

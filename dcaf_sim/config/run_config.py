@@ -25,7 +25,10 @@ extraction's bootstrap.ecsv (:mod:`dcaf_sim.config.bootstrap_draws`; docs/method
 section 1.7).
 
 ``[stars]`` (star formation, docs/method.md section 2.2)
-    start       "gradual" (default) | "virial"
+    start       one of :data:`dcaf_sim.formation.BIRTH_MODELS`: "gradual" (default) |
+                "virial"; each model takes the keys below that it declares
+                (:attr:`BirthModel.keys <dcaf_sim.formation.BirthModel.keys>`) and its
+                own (:attr:`BirthModel.options <dcaf_sim.formation.BirthModel.options>`)
     mass_total  stellar mass, Msun (> 0)
     n_stars     number of stars (integer >= 1, optional)
     imf         "kroupa" (default; 0.08-150 Msun) | "equal". kroupa: give
@@ -83,6 +86,7 @@ from dcaf_sim import timesteps
 from dcaf_sim.config import paths
 from dcaf_sim.config.bootstrap_draws import resolve_config as resolve_bootstrap
 from dcaf_sim.config.table import ConfigTable as _Table
+from dcaf_sim.formation.plans import BIRTH_MODELS, FORMATION_KEYS
 from dcaf_sim.gas.registry import DEFAULT_PROFILE, LAWS, PROFILES
 from dcaf_sim.gas.schema import COMMON, GAS_PARAMETERS, split_gas_table, upgrade_gas_table
 from dcaf_sim.integrators.base import DEFAULT_INTEGRATOR, INTEGRATORS
@@ -175,7 +179,12 @@ class GasConfig:
 
 @dataclass(frozen=True)
 class StarsConfig:
-    """The ``[stars]`` table (module docstring for units)."""
+    """The ``[stars]`` table (module docstring for units).
+
+    ``options`` holds the birth model's own keys (:attr:`BirthModel.options
+    <dcaf_sim.formation.BirthModel.options>`), defaults filled in; each is also an
+    attribute.
+    """
 
     start: str = "gradual"
     mass_total: float | None = None
@@ -189,6 +198,13 @@ class StarsConfig:
     births_phase_space: str = "sampled"
     t_form_start: float = 0.0
     t_form_end: float | None = None
+    options: dict = field(default_factory=dict)
+
+    def __getattr__(self, name):
+        options = self.__dict__.get("options", {})
+        if name in options:
+            return options[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
@@ -262,16 +278,16 @@ class RunConfig:
         ``from_dict(d, base_dir=that directory)``).
         """
         out = {"gas": self.gas.to_dict(), "run": self.run.to_dict()}
-        out["stars"] = {k: v for k, v in asdict(self.stars).items() if v is not None}
+        stars = {k: v for k, v in asdict(self.stars).items() if v is not None}
+        options = stars.pop("options")
+        out["stars"] = stars = {**stars, **options}
         # keys that do not apply to this kind of star formation are left out
-        stars = out["stars"]
-        if self.stars.start == "virial":
-            drop = ("eta_r", "eta_sigma", "kappa_sigma", "t_form_start", "births_masses",
-                    "births_phase_space")  # fmt: skip
-        elif self.stars.births is not None:
-            drop = ("imf", "t_form_start")
+        taken = BIRTH_MODELS[self.stars.start].keys
+        drop = [key for key in FORMATION_KEYS if key not in taken]
+        if self.stars.births is not None:
+            drop += ["imf", "t_form_start"]
         else:
-            drop = ("births_masses", "births_phase_space")
+            drop += ["births_masses", "births_phase_space"]
         for key in drop:
             stars.pop(key, None)
         if self.name:
@@ -411,12 +427,14 @@ def _resolve_gas_path(t, key, value, base_dir):
 
 
 def _parse_stars(t, base_dir, gas):
-    allowed = {
-        "start", "mass_total", "n_stars", "imf", "eta_r", "eta_sigma", "kappa_sigma",
-        "births", "births_masses", "births_phase_space", "t_form_start", "t_form_end",
-    }  # fmt: skip
-    t.check_unknown(allowed)
-    start = t.choice("start", ("gradual", "virial"), default="gradual")
+    start = t.choice("start", BIRTH_MODELS.names(), default="gradual")
+    model = BIRTH_MODELS[start]
+    own = {p.name: p for p in model.options}
+    t.check_unknown({"start", "mass_total", "n_stars", "imf", *FORMATION_KEYS, *own})
+    for key in FORMATION_KEYS:  # the keys of other kinds of star formation
+        if t.has(key) and key not in model.keys:
+            takers = " or ".join(repr(n) for n in BIRTH_MODELS if key in BIRTH_MODELS[n].keys)
+            raise t.err(key, f"is only used with start = {takers}")
     imf = t.choice("imf", ("kroupa", "equal"), default="kroupa")
     mass_total = t.number("mass_total", unit="Msun", minimum=0, strict=True)
     n_stars = t.integer("n_stars", minimum=1)
@@ -436,8 +454,6 @@ def _parse_stars(t, base_dir, gas):
         "t_form_end": t.number("t_form_end", unit="Myr", minimum=0),
     }
     if births is not None:
-        if start != "gradual":
-            raise t.err("births", "is only used with start = 'gradual'")
         for key in ("mass_total", "n_stars", "imf", "t_form_start", "t_form_end"):
             if t.has(key):
                 raise t.err(
@@ -456,7 +472,7 @@ def _parse_stars(t, base_dir, gas):
             )
         if imf == "equal" and n_stars is None:
             raise ValueError(f"{t.where}: [stars] imf 'equal' needs n_stars")
-        if start == "gradual":
+        if "t_form_end" in model.keys:
             end = values["t_form_end"] if values["t_form_end"] is not None else gas.t_ge
             if end is None:
                 raise ValueError(
@@ -464,10 +480,10 @@ def _parse_stars(t, base_dir, gas):
                 )
             if end < values["t_form_start"]:
                 raise t.err("t_form_end", f"({end}) must not precede t_form_start")
-        else:
-            for key in ("t_form_start", "t_form_end", "eta_r", "eta_sigma", "kappa_sigma"):
-                if t.has(key):
-                    raise t.err(key, "is only used with start = 'gradual'")
+    try:  # the model's own keys, each checked by its declaration
+        options = check_values(model.options, {k: v for k, v in t.d.items() if k in own})
+    except ValueError as exc:
+        raise ValueError(f"{t.where}: [stars] {exc}") from None
     return StarsConfig(
         start=start,
         mass_total=mass_total,
@@ -476,6 +492,7 @@ def _parse_stars(t, base_dir, gas):
         births=births,
         births_masses=births_masses,
         births_phase_space=births_phase,
+        options=options,
         **values,
     )
 

@@ -1,8 +1,9 @@
 """Star formation: the stars to be born, when, where and how fast (docs/method.md
 section 2.2). ``plans``: ``gradual``, ``gradual_from_births``, ``virial`` ->
-``BirthPlan`` (re-exported here). Pure numpy.
+``BirthPlan``, and the birth models ``[stars] start`` names (``BIRTH_MODELS``), all
+re-exported here. Pure numpy.
 
-May import: ``dcaf_extract.models``, ``dcaf_sim.gas``.
+May import: ``dcaf_extract.models``, ``dcaf_sim.gas``, ``dcaf_sim.registry``.
 """
 
 from .plans import *  # noqa: F403

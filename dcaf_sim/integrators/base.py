@@ -27,7 +27,8 @@ defaults: every integrator declares its softening), ``dcaf-sim cite`` and the
 grid's provenance read it. Adding another AMUSE code (e.g. AMUSE's Hermite) is
 one new module with a subclass that implements :meth:`Integrator._start`
 (create the AMUSE code and set its parameters) and :meth:`Integrator.parameters`
-and declares its :attr:`~Integrator.options`, and one line in
+and declares its :attr:`~Integrator.options`, :attr:`~Integrator.interface_module`
+and :attr:`~Integrator.distribution`, and one line in
 :data:`INTEGRATORS` (docs/design.md shows one). What a run segment passes to the
 worker comes from :meth:`Integrator.worker_options` (PeTar derives its radii
 there from the segment's stars).
@@ -40,9 +41,17 @@ code is stopped or garbage-collected. :meth:`Integrator.worker_death` turns
 such an exception into one :class:`WorkerDiedError` (a ``ConnectionError``)
 naming the code, and :meth:`Integrator.stop` lets go of a dead worker
 without calling it (no second chain at exit).
+
+Availability. :meth:`Integrator.check_available` runs before a run writes
+anything (and before a worker is started): by default it imports the
+integrator's :attr:`~Integrator.interface_module` and, where that fails, raises
+one :class:`IntegratorMissingError` naming the package to install
+(:attr:`~Integrator.distribution`). An integrator overrides it only to say more
+(PeTar: how to build it).
 """
 
 import abc
+import importlib
 import logging
 from dataclasses import dataclass
 
@@ -58,6 +67,7 @@ __all__ = [
     "DEFAULT_INTEGRATOR",
     "Segment",
     "ExactTimeView",
+    "IntegratorMissingError",
     "WorkerDiedError",
     "make_integrator",
     "softening_option",
@@ -123,6 +133,11 @@ class WorkerDiedError(ConnectionError):
         self.detail = detail
 
 
+class IntegratorMissingError(ImportError, ValueError):
+    """The AMUSE package of an integrator does not import here (a ValueError too: the
+    command lines report it in one line)."""
+
+
 def make_integrator(name, **options):
     """Create the integrator ``name`` (one of :data:`INTEGRATORS`) with keyword ``options``.
 
@@ -154,9 +169,11 @@ class Integrator(abc.ABC):
     #: its own ``[run]`` keys (:class:`dcaf_sim.parameters.Parameter`), with their
     #: defaults; every integrator declares ``softening`` (:func:`softening_option`)
     options = ()
-    #: AMUSE module whose interface class carries the code's references (dcaf-sim cite)
+    #: AMUSE module whose interface class carries the code's references (dcaf-sim cite);
+    #: :meth:`check_available` checks that it imports
     interface_module = ""
-    #: distribution whose version a grid records with its results
+    #: distribution whose version a grid records with its results, and the package
+    #: :meth:`check_available` names when the interface module does not import
     distribution = ""
 
     # -- what the config and the run ask of an integrator class -------------------
@@ -168,8 +185,31 @@ class Integrator(abc.ABC):
 
     @classmethod
     def check_available(cls):
-        """Raise (a ValueError) if the code cannot run here, before any file is written."""
-        return None
+        """Raise (a ValueError) if the code cannot run here, before any file is written.
+
+        By default its :attr:`interface_module` must import; otherwise
+        :class:`IntegratorMissingError`, one line naming the package to install
+        (``integrator 'hermite' needs the AMUSE package amuse-hermite: pip install
+        amuse-hermite``).
+        """
+        name = cls.name or cls.__name__
+        if not cls.interface_module:
+            raise ValueError(
+                f"integrator {name!r} declares no interface_module (the AMUSE module of its code)"
+            )
+        from dcaf_sim.amuse_env import configure_amuse_environment
+
+        configure_amuse_environment()  # before any AMUSE import
+        try:
+            importlib.import_module(cls.interface_module)
+        except ImportError as exc:
+            package = cls.distribution
+            need = (
+                f"the AMUSE package {package}: pip install {package}"
+                if package
+                else f"AMUSE's {cls.interface_module}, which does not import ({exc})"
+            )
+            raise IntegratorMissingError(f"integrator {name!r} needs {need}") from exc
 
     @classmethod
     def check_schedule(cls, values, dt_bridge):
@@ -195,6 +235,7 @@ class Integrator(abc.ABC):
         from dcaf_sim.amuse_env import configure_amuse_environment, worker_channel
 
         configure_amuse_environment()
+        type(self).check_available()  # one line naming the package, not an import error
         self.mass_scale = float(mass_scale)
         self.softening = float(softening)
         self.time_origin = float(time_origin)

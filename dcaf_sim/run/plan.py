@@ -30,43 +30,18 @@ def read_births_table(path):
 
 
 def make_birth_plan(config, background):
-    """The BirthPlan of a config, seeded by ``config.run.seed``."""
+    """The BirthPlan of a config, seeded by ``config.run.seed``: its ``[stars] start``
+    model (:data:`dcaf_sim.formation.BIRTH_MODELS`) in the background at t = 0."""
     s = config.stars
-    rng = np.random.default_rng(config.run.seed)
-    gas_mass0 = float(background.mass(0.0))
-    gas_radius0 = float(background.scale_radius(0.0))
-    if s.start == "virial":
-        return formation.virial(
-            mass_total=s.mass_total,
-            n_stars=s.n_stars,
-            imf=s.imf,
-            gas_mass=gas_mass0,
-            gas_scale_radius=gas_radius0,
-            rng=rng,
-            profile=background.profile,
-        )
-    phase = {
-        "eta_r": s.eta_r,
-        "eta_sigma": s.eta_sigma,
-        "kappa_sigma": s.kappa_sigma,
-        "gas_mass0": gas_mass0,
-        "gas_scale_radius0": gas_radius0,
-    }
-    if s.births is not None:
-        births = read_births_table(s.births)
-        return formation.gradual_from_births(
-            births, masses=s.births_masses, phase_space=s.births_phase_space, rng=rng, **phase
-        )
-    t_end = s.t_form_end if s.t_form_end is not None else config.gas.t_ge
-    return formation.gradual(
-        mass_total=s.mass_total,
-        n_stars=s.n_stars,
-        imf=s.imf,
-        t_start=s.t_form_start,
-        t_end=t_end,
-        rng=rng,
-        **phase,
+    setting = formation.BirthSetting(
+        gas_mass0=float(background.mass(0.0)),
+        gas_scale_radius0=float(background.scale_radius(0.0)),
+        profile=background.profile,
+        t_ge=config.gas.t_ge,
+        births=None if s.births is None else read_births_table(s.births),
     )
+    model = formation.BIRTH_MODELS.get_named(s.start, key="[stars] start")
+    return model.plan(s, setting, np.random.default_rng(config.run.seed))
 
 
 @dataclass(frozen=True)

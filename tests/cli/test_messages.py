@@ -19,9 +19,11 @@ from .conftest import cli
         (["dcaf-sim", "analyse", "x.h5"],
          "dcaf-sim: error: argument COMMAND: invalid choice: 'analyse' (choose from 'run', "
          "'show', 'analyze', 'grid', 'demo', 'cite'); did you mean 'analyze'?"),
+        # a registry's choices: the offending value, the real choices among them (a law
+        # added later is one more), and the nearest one
         (["dcaf-sim", "run", "--from-extract", "e", "--gas", "tabulatd", "-o", "x.h5"],
-         "dcaf-sim run: error: argument --gas: invalid choice: 'tabulatd' (choose from "
-         "'parameterized', 'tabulated'); did you mean 'tabulated'?"),
+         ("dcaf-sim run: error: argument --gas: invalid choice: 'tabulatd' (choose from ",
+          ("'parameterized'", "'tabulated'"), "); did you mean 'tabulated'?")),
         (["dcaf-extract", "run", "s", "-o", "x", "--workers", "0"],
          "dcaf-extract run: error: argument --workers: must be > 0, got 0"),
         (["dcaf-extract", "run", "s", "-o", "x", "--bootstrap", "-1"],
@@ -35,9 +37,17 @@ from .conftest import cli
     ],
 )  # fmt: skip
 def test_a_mistyped_option_is_named_with_what_was_meant(args, last_line, tmp_path):
+    """``last_line``: the whole line, or (its start, the parts it holds, its end)."""
     r = cli(*args, cwd=tmp_path)
-    assert r.returncode == 2 and r.stderr.splitlines()[-1] == last_line, r.stderr
-    if "COMMAND" not in last_line:  # the subcommand's usage, not the tool's
+    assert r.returncode == 2, r.stderr
+    got = r.stderr.splitlines()[-1]
+    if isinstance(last_line, str):
+        assert got == last_line, r.stderr
+    else:
+        start, parts, end = last_line
+        assert got.startswith(start) and got.endswith(end), r.stderr
+        assert all(part in got for part in parts), r.stderr
+    if "COMMAND" not in got:  # the subcommand's usage, not the tool's
         assert r.stderr.startswith(f"usage: {args[0]} {args[1]} ")
     assert list(tmp_path.iterdir()) == []
 

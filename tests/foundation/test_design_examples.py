@@ -1,10 +1,12 @@
 """The Hermite integrator and the Hernquist profile of docs/design.md work as shown, and
 the docs name files that exist.
 
-Each example is taken from the document itself, imported as a module and registered
-with its one registry line; the config then accepts it with no other edit. (The
+Each example is taken from the document itself, imported as a module of the package its
+registry line names and registered; the config then accepts it with no other edit. (The
 AREPO reader of the same document is run by tests/extract/readers/test_registry.py.)
-AMUSE's Hermite is not needed: the config, not the code, is what is checked here.
+AMUSE's Hermite is not needed: the config, not the code, is what is checked here. The
+examples are imported and registered under throw-away names ("test-hermite-example"),
+so that the real module, once added, takes its own name without a clash.
 """
 
 import importlib
@@ -41,11 +43,13 @@ def _registry_line(name):
 
 @pytest.fixture
 def example_module(tmp_path, monkeypatch):
-    """Write an example as the module its registry line names; import it."""
+    """Write an example as a module of the package its registry line names, under a
+    throw-away module name; import it and return its class renamed to ``test-NAME-example``."""
     made = []
 
     def make(marker, name):
         module, cls = _registry_line(name)
+        module = f"{module.rpartition('.')[0]}.test_{name}_example"
         path = tmp_path.joinpath(*module.split(".")).with_suffix(".py")
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(_example(marker))
@@ -53,7 +57,9 @@ def example_module(tmp_path, monkeypatch):
         package = importlib.import_module(module.rpartition(".")[0])
         monkeypatch.setattr(package, "__path__", [*package.__path__, str(path.parent)])
         made.append(module)
-        return getattr(importlib.import_module(module), cls)
+        example = getattr(importlib.import_module(module), cls)
+        assert example.name == name  # as the document shows it
+        return type(example.__name__, (example,), {"name": f"test-{name}-example"})
 
     yield make
     for module in made:
@@ -72,25 +78,27 @@ def _config(gas=None, run=None):
 
 def test_the_hermite_example_is_an_integrator_the_config_takes(example_module):
     hermite = example_module("**An integrator**", "hermite")
-    assert hermite.name == "hermite" and hermite.interface_module.endswith("hermite.interface")
-    with INTEGRATORS.registered("hermite", hermite):
-        cfg = RunConfig.from_dict(_config(run={"integrator": "hermite", "dt_param": 0.01}))
-        assert cfg.run.integrator == "hermite"
+    name = hermite.name
+    assert hermite.interface_module.endswith("hermite.interface")
+    assert hermite.distribution == "amuse-hermite"
+    with INTEGRATORS.registered(name, hermite):
+        cfg = RunConfig.from_dict(_config(run={"integrator": name, "dt_param": 0.01}))
+        assert cfg.run.integrator == name
         assert cfg.run.options == {"softening": 0.005, "dt_param": 0.01}
-        default = RunConfig.from_dict(_config(run={"integrator": "hermite"}))
+        default = RunConfig.from_dict(_config(run={"integrator": name}))
         assert default.run.options["dt_param"] == 0.03  # its own default, AMUSE's
         with pytest.raises(ValueError, match="dt_param"):
             RunConfig.from_dict(_config(run={"integrator": "ph4", "dt_param": 0.01}))
         with pytest.raises(ValueError, match="dt_param"):
-            RunConfig.from_dict(_config(run={"integrator": "hermite", "dt_param": -1.0}))
+            RunConfig.from_dict(_config(run={"integrator": name, "dt_param": -1.0}))
     with pytest.raises(ValueError, match="integrator"):
-        RunConfig.from_dict(_config(run={"integrator": "hermite"}))
+        RunConfig.from_dict(_config(run={"integrator": name}))
 
 
 def test_the_hernquist_example_is_a_profile_the_config_takes(example_module, rng):
     hernquist = example_module("**A gas profile**", "hernquist")
-    with PROFILES.registered("hernquist", hernquist):
-        gas = {"law": "static", "profile": "hernquist", "M0": 800.0, "R_pl0": 0.5, "t_ge": 1.0}
+    with PROFILES.registered(hernquist.name, hernquist):
+        gas = {"law": "static", "profile": hernquist.name, "M0": 800.0, "R_pl0": 0.5, "t_ge": 1.0}
         bg = RunConfig.from_dict(_config(gas)).gas.background
         pos = rng.normal(size=(50, 3))
         r = np.linalg.norm(pos, axis=1)

@@ -161,7 +161,7 @@ def throwaway_figure(tmp_path_factory, monkeypatch):
     module = importlib.import_module("throwaway_figures")
     spec = registry.register(
         registry.FigureSpec(
-            name="birth_masses",
+            name="test_birth_masses",
             function=module.plot_birth_masses,
             inputs={"runs": "extractions"},
             options={"log": registry.Option("LOG", True, "log mass axis")},

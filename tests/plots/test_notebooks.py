@@ -83,15 +83,15 @@ def test_a_registered_figure_gets_a_notebook_that_draws_it(
     """Registering a figure is all it takes: the generator writes its notebook (from the
     registry's inputs, options and text) and the notebook draws it in quick mode."""
     written = {p.name: p for p in GEN.write(tmp_path)}
-    assert sorted(written) == sorted([*SPECS, "birth_masses.ipynb"])
-    nb = nbformat.read(written["birth_masses.ipynb"], as_version=4)
+    assert sorted(written) == sorted([*SPECS, "test_birth_masses.ipynb"])
+    nb = nbformat.read(written["test_birth_masses.ipynb"], as_version=4)
     assert nb.cells[0].source.startswith("# Birth masses\n\nThe stars' masses at birth, sorted.")
     assert "LOG = True  # log mass axis" in nb.cells[1].source
     assert "from throwaway_figures import plot_birth_masses" in nb.cells[3].source
     assert "plot_birth_masses(runs=extractions, log=LOG)" in nb.cells[3].source
     paths, _ = extract_data
     _execute(
-        "birth_masses.ipynb",
+        "test_birth_masses.ipynb",
         paths["extract"].parent,
         monkeypatch,
         directory=tmp_path,

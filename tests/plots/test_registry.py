@@ -60,13 +60,13 @@ def test_demo_step_draws_a_registered_figure(extract_data, throwaway_figure, tmp
     data = paths["extract"].parent
     assert registry.layout_figures()[-1] is throwaway_figure  # the demo's step draws it
     written = registry.save_demo_figures(
-        data, names=["birth_masses"], figures_dir=tmp_path, dpi=40
+        data, names=["test_birth_masses"], figures_dir=tmp_path, dpi=40
     )
-    assert written == [tmp_path / "birth_masses.png"]
+    assert written == [tmp_path / "test_birth_masses.png"]
     assert written[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    ((name, fig),) = registry.demo_figures(data, names=["birth_masses"])
+    ((name, fig),) = registry.demo_figures(data, names=["test_birth_masses"])
     (line,) = fig.axes[0].get_lines()
-    assert name == "birth_masses" and line.get_label() == layout.DEMO_LABEL
+    assert name == "test_birth_masses" and line.get_label() == layout.DEMO_LABEL
     want = np.sort(read_births(paths["extract"])["mass"])
     np.testing.assert_array_equal(line.get_ydata(), want)
     assert fig.axes[0].get_yscale() == "log"  # the function's default, as the notebook's LOG

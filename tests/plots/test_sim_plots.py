@@ -278,7 +278,7 @@ def test_save_demo_figures(demo_data, tmp_path, throwaway_figure):
     )
     files = [spec.file for spec in plots.layout_figures()]
     assert len(files) == 11 and files[0] == "fig01_retention.png"
-    assert files[-1] == throwaway_figure.file == "birth_masses.png"
+    assert files[-1] == throwaway_figure.file == "test_birth_masses.png"
     assert [p.name for p in written] == files
     for p in written:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5_000

@@ -6,6 +6,7 @@ code units from ``Parameters`` (``UnitLength_in_cm`` ...). D-CAF has no reader o
 for AREPO, so these files are read only through ``--code yt`` and a field map.
 """
 
+import shutil
 from pathlib import Path
 
 import h5py
@@ -71,3 +72,16 @@ def write_arepo_series(src, dst):
                 stars["GFM_StellarFormationTime"] = s["ProtoStellarAge"][...]
         out.append(target)
     return out
+
+
+def sized_by_volume(src, dst):
+    """A copy of the GIZMO series ``src`` whose SmoothingLength is (Masses / Density)^(1/3),
+    the cell size D-CAF gives cells that have none in the file (AREPO's)."""
+    shutil.copytree(src, dst)
+    for path in dst.glob("snapshot_*.hdf5"):
+        with h5py.File(path, "r+") as f:
+            gas = f["PartType0"]
+            size = np.cbrt(gas["Masses"][...].astype(float) / gas["Density"][...])
+            del gas["SmoothingLength"]  # float32 in the file: rounded, it would not be the same
+            gas["SmoothingLength"] = size
+    return dst

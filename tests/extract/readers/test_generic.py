@@ -1,7 +1,10 @@
 """Generic yt datasets through an explicit FieldMap."""
 
+import logging
 import shutil
+from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 
@@ -192,3 +195,72 @@ def test_default_gadget_units_are_named_once(single, monkeypatch, caplog):
         ds = generic.load(path, field_map=_gizmo_map(path))
     assert not [r for r in caplog.records if r.levelno == logging.WARNING]
     assert float(ds.length_unit.to("cm")) == pytest.approx(units.length_cgs, rel=1e-9)
+
+
+def _warnings(caplog):
+    return [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+
+
+def test_cells_without_a_size_are_sized_by_their_volumes(tmp_path, monkeypatch, caplog):
+    """AREPO's Voronoi cells through a field map that gives no size (its files have none):
+    each cell's size is (m / rho)^(1/3), said once per directory; never point masses."""
+    import tomllib
+
+    from dcaf_extract import formats
+    from dcaf_extract.analysis.per_snapshot import cell_sizes
+
+    from .arepo import FIELD_MAP_TOML, write_arepo_series
+
+    fixtures = Path(__file__).resolve().parents[2] / "fixtures" / "starforge_single"
+    paths = write_arepo_series(fixtures, tmp_path / "arepo")
+    fm = FieldMap.from_dict(tomllib.loads(FIELD_MAP_TOML))
+    assert fm.gas_smoothing_length is None
+    monkeypatch.setattr(generic, "_CELL_SIZES_NOTED", set())
+    with caplog.at_level(logging.WARNING, logger="dcaf_extract.formats.generic"):
+        snaps = [generic.read_snapshot(p, field_map=fm) for p in paths[2:4]]
+    (warned,) = _warnings(caplog)  # one for the directory, not one per snapshot
+    assert warned.startswith(f"{paths[2]}: its gas is cells (ArepoHDF5Dataset)")
+    assert "gives no gas_smoothing_length" in warned and "(mass / density)^(1/3)" in warned
+    snap = snaps[1]
+    assert snap.meta["gas_elements"] == "cells" and formats.snapshot_gas_elements(snap) == "cells"
+    h = np.cbrt(snap.gas.mass / snap.gas.density)
+    np.testing.assert_array_equal(snap.gas.smoothing_length, h)
+    np.testing.assert_array_equal(cell_sizes(snap), h)  # the extraction spreads them
+    assert snap.meta["sources"]["gas.smoothing_length"] == (
+        "(PartType0/Masses / PartType0/Density)^(1/3)"
+    )
+    # the same files read as GIZMO's particles (the yt GADGET path) are points
+    with h5py.File(fixtures / "snapshot_003.hdf5", "r") as f:  # it has its SPH lengths
+        assert "SmoothingLength" in f["PartType0"]
+    gizmo = fixtures / "snapshot_003.hdf5"
+    sph = generic.read_snapshot(gizmo, field_map=_gizmo_map(gizmo))
+    assert sph.meta["gas_elements"] == "particles" and cell_sizes(sph) is None
+
+
+def test_grid_cells_without_a_size_get_their_edge(caplog, monkeypatch):
+    """A uniform grid read with the default field map (no size field): the derived size is
+    the grid's cell edge; a map that names the size gives it, with no warning."""
+    import yt
+
+    n, width = 8, 4.0  # pc
+    c = (np.arange(n) + 0.5) * width / n
+    x, y, z = np.meshgrid(c, c, c, indexing="ij")
+    rho = plummer.density(np.sqrt((x - 2) ** 2 + (y - 2) ** 2 + (z - 2) ** 2), 100.0, 1.0)
+    ds = yt.load_uniform_grid(
+        {"density": (rho, "Msun/pc**3")}, rho.shape, length_unit="pc", mass_unit="Msun",
+        time_unit="Myr", bbox=np.array([[0.0, width]] * 3), sim_time=1.0,
+    )  # fmt: skip
+    monkeypatch.setattr(generic, "_CELL_SIZES_NOTED", set())
+    with caplog.at_level(logging.WARNING, logger="dcaf_extract.formats.generic"):
+        snap = generic.read_dataset(ds, path="grid")
+    assert snap.meta["gas_elements"] == "cells" and len(_warnings(caplog)) == 1
+    np.testing.assert_allclose(snap.gas.smoothing_length, width / n, rtol=1e-12)
+    caplog.clear()
+    monkeypatch.setattr(generic, "_CELL_SIZES_NOTED", set())
+    with caplog.at_level(logging.WARNING, logger="dcaf_extract.formats.generic"):
+        given = generic.read_dataset(
+            ds, field_map=FieldMap(gas_smoothing_length=("index", "dx")), path="grid"
+        )
+    assert not _warnings(caplog)
+    np.testing.assert_allclose(given.gas.smoothing_length, width / n, rtol=1e-12)
+    assert given.meta["sources"]["gas.smoothing_length"] == "index/dx"

@@ -1,6 +1,8 @@
 """``--code yt`` in a fresh process: yt's frontends are found before sniffing, FLASH's
 particle files are not taken for snapshots, and AREPO (a code D-CAF has no reader for)
-and FLASH read generically give the parameters the native readers give."""
+and FLASH read generically give the parameters the native readers give. AREPO's gas is
+Voronoi cells without a size in the file: the generic reader sizes them from their
+volumes, and the native reader given the same sizes gives the same parameters."""
 
 import json
 import shutil
@@ -15,11 +17,11 @@ import pytest
 
 from dcaf_extract.fits.quality import FitQualityWarning
 from dcaf_extract.formats import generic
-from dcaf_extract.pipeline import run_extraction
+from dcaf_extract.pipeline import ExtractOptions, run_extraction
 from dcaf_extract.snapshot import SnapshotError
 from dcaf_extract.snapshot.series import SnapshotSeries
 
-from .arepo import FIELD_MAP_TOML, write_arepo_series
+from .arepo import FIELD_MAP_TOML, sized_by_volume, write_arepo_series
 
 FIXTURES = Path(__file__).resolve().parents[2] / "fixtures"
 
@@ -80,13 +82,15 @@ def fresh(tmp_path_factory):
         check=False,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return {**json.loads(proc.stdout.strip().splitlines()[-1]), "stderr": proc.stderr}
 
 
-def _native(directory, tmp_path):
+def _native(directory, tmp_path, *, options=None):
     with warnings.catch_warnings():  # what the fits flag is not the subject here
         warnings.simplefilter("ignore", FitQualityWarning)
-        res = run_extraction(SnapshotSeries.open(directory), tmp_path / directory.name)
+        res = run_extraction(
+            SnapshotSeries.open(directory), tmp_path / directory.name, options=options
+        )
     return res.benchmark
 
 
@@ -96,9 +100,15 @@ def _compare(got, want, rtol):
 
 
 def test_arepo_read_through_yt_in_a_fresh_process(fresh, tmp_path):
-    """The AREPO frontend is not registered by `import yt`; the scan imports it."""
+    """The AREPO frontend is not registered by `import yt`; the scan imports it. Its cells
+    are spread over their volumes' size, as the native reader spreads the same sizes."""
     assert fresh["registered"] > 50
-    _compare(fresh["arepo"], _native(FIXTURES / "starforge_single", tmp_path), 1e-9)
+    assert "field map gives no gas_smoothing_length" in fresh["stderr"]
+    sized = sized_by_volume(FIXTURES / "starforge_single", tmp_path / "sized")
+    want = _native(sized, tmp_path, options=ExtractOptions(cell_mass="spread"))
+    _compare(fresh["arepo"], want, 1e-9)
+    points = _native(FIXTURES / "starforge_single", tmp_path)  # as point masses: not the same
+    assert abs(fresh["arepo"]["F_ret_max"] / float(points["F_ret_max"]) - 1) > 1e-3
 
 
 def test_flash_read_through_yt_like_the_torch_reader(fresh, tmp_path):

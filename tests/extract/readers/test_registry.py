@@ -2,7 +2,8 @@
 package (docs/design.md's AREPO reader, on the GADGET-HDF5 layer) is offered by
 ``--code``, found by detection, summarised by ``info`` and extracted by ``run``, with no
 other edit; what a format declares (its gas elements, its options) is what the
-extraction and the command line read."""
+extraction and the command line read. The reader is registered under a throw-away code
+(:data:`CODE`), so that a real AREPO reader, once added, takes "arepo" without a clash."""
 
 import json
 import re
@@ -20,33 +21,39 @@ from dcaf_extract.snapshot import SnapshotError
 from dcaf_extract.snapshot.series import SnapshotSeries
 from dcaf_extract.tables import read_benchmark
 
-from .arepo import write_arepo_series
+from .arepo import sized_by_volume, write_arepo_series
 
 ROOT = Path(__file__).resolve().parents[3]
 FIXTURES = ROOT / "tests" / "fixtures"
+#: the code the design's AREPO reader is registered as here, and its module's name
+CODE = "test-arepo"
+MODULE = "test_arepo_reader"
 #: benchmark parameters compared (all but the provenance-like ones)
 PARAMETERS = ("F_ret_max", "t_ge", "t_exp", "R_pl0", "M0", "R_pl_star", "sigma0",
               "kappa_sigma", "eta_r", "eta_sigma", "N_star", "M_star", "t0_sim")  # fmt: skip
 
 
 def _design_example():
-    """The AREPO reader module shown in docs/design.md, "Adding a reader"."""
+    """The AREPO reader module shown in docs/design.md, "Adding a reader", with the
+    throw-away :data:`CODE`."""
     text = (ROOT / "docs" / "design.md").read_text()
     section = text.split("## Adding a reader", 1)[1]
-    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    module = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    assert 'CODE = "arepo"' in module
+    return module.replace('CODE = "arepo"', f"CODE = {CODE!r}")
 
 
 @pytest.fixture
 def arepo_format(tmp_path, monkeypatch):
-    """docs/design.md's AREPO module, importable as ``arepo_reader``, registered as "arepo"."""
+    """docs/design.md's AREPO module, importable as :data:`MODULE`, registered as :data:`CODE`."""
     plugins = tmp_path / "plugins"
     plugins.mkdir()
-    (plugins / "arepo_reader.py").write_text(_design_example())
+    (plugins / f"{MODULE}.py").write_text(_design_example())
     monkeypatch.syspath_prepend(str(plugins))
-    fmt = formats.register(Format("arepo", "arepo_reader", "AREPO", "AREPO HDF5 snapshots"))
+    fmt = formats.register(Format(CODE, MODULE, "AREPO", "AREPO HDF5 snapshots"))
     yield fmt
-    formats.unregister("arepo")
-    sys.modules.pop("arepo_reader", None)
+    formats.unregister(CODE)
+    sys.modules.pop(MODULE, None)
 
 
 @pytest.fixture(scope="module")
@@ -64,15 +71,15 @@ def _info(*args, capsys):
 
 
 def test_info_and_detection_take_a_registered_format(arepo_format, arepo_dir, capsys):
-    assert "arepo" in formats.codes() and formats.detectable()[-1] == "arepo"
-    got = _info(arepo_dir, "--code", "arepo", capsys=capsys)
+    assert CODE in formats.codes() and formats.detectable()[-1] == CODE
+    got = _info(arepo_dir, "--code", CODE, capsys=capsys)
     want = _info(FIXTURES / "starforge_single", capsys=capsys)
-    assert got["code"] == "arepo" and got["n_snapshots"] == want["n_snapshots"] == 5
+    assert got["code"] == CODE and got["n_snapshots"] == want["n_snapshots"] == 5
     assert got["format"] == {
-        "code": "arepo",
+        "code": CODE,
         "title": "AREPO",
         "summary": "AREPO HDF5 snapshots",
-        "module": "arepo_reader",
+        "module": MODULE,
         "gas_elements": "cells",
     }
     for key in ("times_myr", "gas_mass_msun", "star_mass_msun"):
@@ -80,27 +87,29 @@ def test_info_and_detection_take_a_registered_format(arepo_format, arepo_dir, ca
     assert got["n_gas"] == want["n_gas"] and got["n_stars"] == want["n_stars"]
     assert got["t0_index"] == want["t0_index"] == 1
     # detection: GIZMO's reader calls these files another code's, AREPO's takes them
-    assert _info(arepo_dir, capsys=capsys)["code"] == "arepo"
+    assert _info(arepo_dir, capsys=capsys)["code"] == CODE
     series = SnapshotSeries.open(FIXTURES / "starforge_single")
     assert series.code == "starforge"  # and AREPO's reader leaves GIZMO's files alone
 
 
 def test_run_extracts_a_registered_format_like_the_native_reader(arepo_format, arepo_dir,
                                                                    tmp_path):  # fmt: skip
-    out = {}
-    for name, directory, extra in (
-        ("arepo", arepo_dir, ["--code", "arepo"]),
-        ("starforge", FIXTURES / "starforge_single", []),
-    ):
-        argv = ["run", str(directory), *extra, "-o", str(tmp_path / name), "--no-progress"]
-        assert cli.main(argv) == 0
-        out[name] = read_benchmark(tmp_path / name)
+    """The AREPO files hold no cell sizes: each cell is spread over the cube of its volume,
+    as the native reader spreads the same sizes (docs/design.md, "Adding a reader")."""
+    from dcaf_extract.pipeline import ExtractOptions, run_extraction
+
+    argv = ["run", str(arepo_dir), "--code", CODE, "-o", str(tmp_path / "arepo")]
+    assert cli.main([*argv, "--no-progress"]) == 0
+    sized = sized_by_volume(FIXTURES / "starforge_single", tmp_path / "sized")
+    spread = ExtractOptions(cell_mass="spread")
+    run_extraction(SnapshotSeries.open(sized), tmp_path / "starforge", options=spread)
+    out = {name: read_benchmark(tmp_path / name) for name in ("arepo", "starforge")}
     for key in PARAMETERS:
-        assert float(out["arepo"][key]) == pytest.approx(float(out["starforge"][key]), rel=1e-12)
+        assert float(out["arepo"][key]) == pytest.approx(float(out["starforge"][key]), rel=1e-9)
     provenance = Table.read(tmp_path / "arepo" / "benchmark.ecsv").meta["provenance"]
-    assert provenance["code"] == "arepo" and provenance["format"]["module"] == "arepo_reader"
+    assert provenance["code"] == CODE and provenance["format"]["module"] == MODULE
     # a stars-only read and the full read of the new format give the same stars
-    series = SnapshotSeries.open(arepo_dir, code="arepo")
+    series = SnapshotSeries.open(arepo_dir, code=CODE)
     full, stars = series[3], series.read_stars(3)
     np.testing.assert_array_equal(stars.stars.id, full.stars.id)
     np.testing.assert_array_equal(stars.stars.mass, full.stars.mass)
@@ -110,33 +119,35 @@ def test_run_extracts_a_registered_format_like_the_native_reader(arepo_format, a
 def test_code_choices_and_option_checks_come_from_the_registry(arepo_format, arepo_dir, capsys):
     with pytest.raises(SystemExit):
         cli.main(["info", str(arepo_dir), "--code", "gadget"])
-    assert "choose from 'starforge', 'torch', 'yt', 'arepo'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "invalid choice: 'gadget' (choose from " in err  # the offending value
+    assert all(repr(code) in err for code in ("starforge", "torch", "yt", CODE))  # the choices
     # the format takes no star_source: refused, naming the format that does
-    assert cli.main(["info", str(arepo_dir), "--code", "arepo", "--star-source", "amuse"]) == 1
+    assert cli.main(["info", str(arepo_dir), "--code", CODE, "--star-source", "amuse"]) == 1
     err = capsys.readouterr().err
     assert "--star-source amuse: only used with TORCH snapshots" in err
-    assert cli.main(["info", str(arepo_dir), "--code", "arepo", "--field-map", "f.toml"]) == 1
-    assert "--field-map: only used with --code yt (STARFORGE, TORCH and AREPO need none)" in (
-        capsys.readouterr().err
-    )
+    assert cli.main(["info", str(arepo_dir), "--code", CODE, "--field-map", "f.toml"]) == 1
+    err = capsys.readouterr().err
+    assert "--field-map: only used with --code yt (" in err
+    assert all(title in err for title in ("STARFORGE", "TORCH", "AREPO"))  # they need none
     # its declared gas elements decide which gas fields the extraction asks for
-    assert gas_fields_needed("auto", "arepo") == ("potential", "velocity", "smoothing_length")
+    assert gas_fields_needed("auto", CODE) == ("potential", "velocity", "smoothing_length")
 
 
 def test_registry_refuses_what_would_be_ambiguous(arepo_format, monkeypatch):
-    with pytest.raises(ValueError, match="'arepo' is registered already"):
-        formats.register(Format("arepo", "arepo_reader", "AREPO"))
-    formats.register(Format("arepo2", "arepo_reader", "AREPO"))
+    with pytest.raises(ValueError, match=f"'{CODE}' is registered already"):
+        formats.register(Format(CODE, MODULE, "AREPO"))
+    formats.register(Format("test-arepo-2", MODULE, "AREPO"))
     try:
-        with pytest.raises(ValueError, match=r"arepo_reader says CODE = 'arepo'"):
-            formats.get_format("arepo2")
+        with pytest.raises(ValueError, match=f"{MODULE} says CODE = '{CODE}'"):
+            formats.get_format("test-arepo-2")
     finally:
-        formats.unregister("arepo2")
+        formats.unregister("test-arepo-2")
     with pytest.raises(ValueError, match="unknown snapshot code 'gadget'; choose one of"):
         formats.get_format("gadget")
-    monkeypatch.setattr(sys.modules["arepo_reader"], "GAS_ELEMENTS", "voxels")
+    monkeypatch.setattr(sys.modules[MODULE], "GAS_ELEMENTS", "voxels")
     with pytest.raises(ValueError, match="GAS_ELEMENTS = 'voxels'"):
-        formats.get_format("arepo")
+        formats.get_format(CODE)
 
 
 def test_gas_elements_are_what_the_formats_declare():

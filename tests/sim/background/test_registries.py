@@ -1,16 +1,19 @@
 """The registries: gas profiles and laws, integrators, grid presets; one schema of keys.
 
-The Hernquist sphere here is the example of docs/design.md: a new profile is one class
-(three closed forms) and one registry line; the registry, the config, the background
-and the star formation take it with no other edit. A throw-away integrator (ph4 with
-its accuracy parameter as an option and a softening of its own) and that profile go
-through the command line, the config and a run with no other edit either; a throw-away
-integrator that AMUSE does not have reaches the command line's choices, the config and
-a run's set-up (its schedule checks), which start no AMUSE worker. The AREPO format of
-docs/design.md does the same for the extraction (tests/extract/readers/test_registry.py).
+A throw-away profile (the Hernquist sphere of docs/design.md, registered as
+"test-hernquist", a name no real profile takes) is one class (three closed forms) and
+one registry line; the registry, the config, the background and the star formation
+take it with no other edit. A throw-away integrator (ph4 with its accuracy parameter as
+an option and a softening of its own) and that profile go through the command line,
+the config and a run with no other edit either; a throw-away integrator that AMUSE does
+not have reaches the command line's choices, the config and a run's set-up (its
+schedule checks), which start no AMUSE worker. The AREPO format of docs/design.md does
+the same for the extraction (tests/extract/readers/test_registry.py). Parts registered
+here have throw-away names, so that adding a real part of the same kind breaks nothing.
 """
 
 import json
+import re
 from typing import ClassVar
 
 import numpy as np
@@ -38,9 +41,9 @@ from dcaf_sim.run.runfile import read_run
 
 
 class Hernquist(RadialProfile):
-    """rho = M a / (2 pi r (r + a)^3) (Hernquist 1990)."""
+    """rho = M a / (2 pi r (r + a)^3) (Hernquist 1990), under a throw-away name."""
 
-    name = "hernquist"
+    name = "test-hernquist"
 
     def density(self, r, mass, radius):
         r = np.asarray(r, dtype=float)
@@ -56,7 +59,7 @@ class Hernquist(RadialProfile):
 
 @pytest.fixture
 def hernquist():
-    with PROFILES.registered("hernquist", Hernquist):
+    with PROFILES.registered(Hernquist.name, Hernquist):
         yield Hernquist
 
 
@@ -69,10 +72,10 @@ def _config(gas, stars=None):
 
 
 def test_a_registered_profile_is_a_background_and_a_config(hernquist, rng):
-    d = {"law": "static", "profile": "hernquist", "M0": 800.0, "R_pl0": 0.5, "t_ge": 1.0}
+    d = {"law": "static", "profile": "test-hernquist", "M0": 800.0, "R_pl0": 0.5, "t_ge": 1.0}
     cfg = RunConfig.from_dict(_config(d))
     bg = cfg.gas.background
-    assert isinstance(bg.profile, Hernquist) and cfg.gas.profile == "hernquist"
+    assert isinstance(bg.profile, Hernquist) and cfg.gas.profile == "test-hernquist"
     pos = rng.normal(size=(30, 3))
     r = np.linalg.norm(pos, axis=1)
     np.testing.assert_allclose(bg.potential(pos, 0.3), -G * 800.0 / (r + 0.5), rtol=1e-14)
@@ -88,7 +91,7 @@ def test_a_registered_profile_is_a_background_and_a_config(hernquist, rng):
     np.testing.assert_allclose(bg.acceleration(pos, 0.3), -grad, rtol=1e-6, atol=1e-9)
     # the run file's record rebuilds it while the profile is registered
     again = background_from_dict(json.loads(json.dumps(bg.to_dict())))
-    assert again == bg and again.to_dict()["profile"] == "hernquist"
+    assert again == bg and again.to_dict()["profile"] == "test-hernquist"
     assert RunConfig.from_dict(cfg.to_dict()) == cfg
 
 
@@ -176,7 +179,7 @@ def test_short_constructors_name_their_own_keywords():
 class Ph4Eta(Ph4Integrator):
     """ph4 with its accuracy parameter as a [run] key, and a softening of its own."""
 
-    name = "ph4-eta"
+    name = "test-ph4-eta"
     options = (
         softening_option(0.01),
         Parameter("timestep_parameter", "", "ph4's eta", minimum=0, strict=True, default=0.14),
@@ -186,38 +189,43 @@ class Ph4Eta(Ph4Integrator):
 @pytest.mark.amuse
 def test_a_new_integrator_and_profile_need_no_other_edit(tmp_path, hernquist, capsys):
     (tmp_path / "run.toml").write_text(
-        '[gas]\nlaw = "static"\nprofile = "hernquist"\nM0 = 200.0\nR_pl0 = 0.5\n'
+        '[gas]\nlaw = "static"\nprofile = "test-hernquist"\nM0 = 200.0\nR_pl0 = 0.5\n'
         't_ge = 0.125\n[stars]\nn_stars = 8\nimf = "equal"\nmass_total = 4.0\n'
         "[run]\nt_end = 0.25\ndt_output = 0.125\nseed = 1\ntimestep_parameter = 0.05\n"
     )
     out = tmp_path / "RUN.h5"
     args = ["run", str(tmp_path / "run.toml"), "-o", str(out), "--no-progress"]
-    with INTEGRATORS.registered("ph4-eta", Ph4Eta):
+    with INTEGRATORS.registered(Ph4Eta.name, Ph4Eta):
         # its keys are its own: ph4 refuses them, by name
         assert cli_main([*args, "--integrator", "ph4"]) == 1
-        assert "timestep_parameter is an option of integrator 'ph4-eta'" in capsys.readouterr().err
-        assert cli_main([*args, "--integrator", "ph4-eta"]) == 0
+        err = capsys.readouterr().err
+        assert "timestep_parameter is an option of integrator 'test-ph4-eta'" in err
+        assert cli_main([*args, "--integrator", Ph4Eta.name]) == 0
     run = read_run(out)
-    assert run.complete and run.attrs["integrator"] == "ph4-eta"
+    assert run.complete and run.attrs["integrator"] == Ph4Eta.name
     assert run.integrator_parameters["timestep_parameter"] == 0.05
     assert run.integrator_parameters["softening_pc"] == 0.01  # its default, not ph4's
     assert run.config["run"]["softening"] == 0.01
     record = json.loads(run.attrs["background"])
-    assert record["profile"] == "hernquist" and record["law"] == "static"
+    assert record["profile"] == "test-hernquist" and record["law"] == "static"
     assert len(run.snapshot(run.n_outputs - 1)["id"]) == 8
 
 
 class Leapfrog(Integrator):
     """A throw-away integrator: its own keys and softening, never started here."""
 
-    name = "leapfrog"
+    name = "test-leapfrog-double"
     options = (
         softening_option(0.02),
         Parameter("order", "", "order of the scheme", minimum=2, default=2),
     )
-    interface_module = "amuse.community.leapfrog.interface"
-    distribution = "amuse-leapfrog"
+    interface_module = "amuse.community.test_leapfrog_double.interface"
+    distribution = "amuse-test-leapfrog-double"
     schedules: ClassVar[list] = []  # what check_schedule was given
+
+    @classmethod
+    def check_available(cls):
+        """Taken as installed: the set-up is the subject here (no worker is started)."""
 
     @classmethod
     def check_schedule(cls, values, dt_bridge):
@@ -233,24 +241,27 @@ class Leapfrog(Integrator):
 def test_a_new_integrator_and_profile_reach_the_run_without_amuse(tmp_path, hernquist, capsys):
     """The command line, the config and a run's set-up take a registered integrator
     and profile, with their own defaults, and no AMUSE worker is started."""
-    gas = {"law": "static", "profile": "hernquist", "M0": 200.0, "R_pl0": 0.5, "t_ge": 0.125}
-    d = {**_config(gas), "run": {"t_end": 0.5, "seed": 2, "integrator": "leapfrog"}}
-    with pytest.raises(ValueError, match="integrator must be one of 'ph4', 'petar', got 'leap"):
+    gas = {"law": "static", "profile": "test-hernquist", "M0": 200.0, "R_pl0": 0.5, "t_ge": 0.125}
+    d = {**_config(gas), "run": {"t_end": 0.5, "seed": 2, "integrator": Leapfrog.name}}
+    with pytest.raises(ValueError, match="integrator must be one of ") as refused:
         RunConfig.from_dict(d)
-    with INTEGRATORS.registered("leapfrog", Leapfrog):
+    assert str(refused.value).endswith(f"got {Leapfrog.name!r}")  # the offending value
+    assert all(repr(name) in str(refused.value) for name in ("ph4", "petar"))  # the choices
+    with INTEGRATORS.registered(Leapfrog.name, Leapfrog):
         with pytest.raises(SystemExit) as stop:
             cli_main(["run", "--help"])
         assert stop.value.code == 0
-        assert "{ph4,petar,leapfrog}" in capsys.readouterr().out
+        choices = re.search(r"--integrator \{([^}]*)\}", capsys.readouterr().out).group(1)
+        assert {"ph4", "petar", Leapfrog.name} <= set(choices.split(","))
         cfg = RunConfig.from_dict(d)
         assert cfg.run.options == {"softening": 0.02, "order": 2}  # its defaults, not ph4's
         with pytest.raises(ValueError, match=r"\[run\] r_bin is an option of integrator 'petar'"):
             RunConfig.from_dict({**d, "run": {**d["run"], "r_bin": 0.01}})
         run = _Run(cfg, tmp_path / "RUN.h5", progress=False, stop_after_outputs=None)
         header = run.header()
-    assert run.eps == 0.02 and header["integrator"] == "leapfrog"
+    assert run.eps == 0.02 and header["integrator"] == Leapfrog.name
     assert header["config"]["run"]["order"] == 2
-    assert header["background"]["profile"] == "hernquist"
+    assert header["background"]["profile"] == "test-hernquist"
     options, schedule = Leapfrog.schedules[-1]  # the run checked its steps with it
     assert options == {"softening": 0.02, "order": 2}
     np.testing.assert_array_equal(schedule, run.schedule.dt_bridge)
@@ -297,11 +308,11 @@ def test_petar_derives_its_radii_per_segment_from_the_segments_stars(rng):
 
 
 def test_grid_presets_are_a_registry():
-    spec = {**PRESETS["paper-demo"], "name": "tiny", "realizations": 1}
-    with PRESETS.registered("tiny", spec):
-        assert preset("tiny").n_realizations == len(preset("paper-demo").models)
+    spec = {**PRESETS["paper-demo"], "name": "test-tiny", "realizations": 1}
+    with PRESETS.registered("test-tiny", spec):
+        assert preset("test-tiny").n_realizations == len(preset("paper-demo").models)
         with pytest.raises(SystemExit):  # the command line offers it, and only the known
             cli_main(["grid", "--preset", "nope", "--dry-run"])
-        assert cli_main(["grid", "--preset", "tiny", "--dry-run", "--json"]) == 0
+        assert cli_main(["grid", "--preset", "test-tiny", "--dry-run", "--json"]) == 0
     with pytest.raises(ValueError, match="grid preset must be one of"):
-        preset("tiny")
+        preset("test-tiny")

@@ -3,6 +3,10 @@
 import pytest
 
 from dcaf_sim import cli
+from dcaf_sim.integrators import INTEGRATORS
+from dcaf_sim.integrators.base import IntegratorMissingError
+from dcaf_sim.integrators.ph4 import Ph4Integrator
+from dcaf_sim.run import run_model
 from dcaf_sim.run.runfile import read_run
 
 TOML = """
@@ -119,6 +123,38 @@ def test_petar_missing_is_one_line_before_anything_runs(tmp_path, capsys, monkey
     err = capsys.readouterr().err
     assert "pip install 'dcaf[petar]'" in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+class _NotInstalled(Ph4Integrator):
+    """ph4's settings under a throw-away name, for a code whose AMUSE package is missing:
+    it declares no availability check of its own."""
+
+    name = "test-not-installed"
+    interface_module = "amuse.community.test_not_installed.interface"
+    distribution = "amuse-test-not-installed"
+
+
+def test_a_missing_integrator_package_is_one_line_before_anything_runs(tmp_path, capsys):
+    """The default availability check: its interface module must import, before the run
+    file is written (and before a worker is started)."""
+    want = (
+        "integrator 'test-not-installed' needs the AMUSE package amuse-test-not-installed: "
+        "pip install amuse-test-not-installed"
+    )
+    cfg = tmp_path / "missing.toml"
+    cfg.write_text(TOML.replace("seed = 5", 'seed = 5\nintegrator = "test-not-installed"'))
+    out = tmp_path / "RUN.h5"
+    with INTEGRATORS.registered(_NotInstalled.name, _NotInstalled):
+        with pytest.raises(IntegratorMissingError) as missing:
+            run_model(cfg, out)
+        assert str(missing.value) == want and isinstance(missing.value, ValueError)
+        assert not out.exists()
+        assert cli.main(["run", str(cfg), "-o", str(out), "--no-progress"]) == 1
+        assert capsys.readouterr().err == f"dcaf-sim run: error: {want}\n"
+        assert not out.exists()
+        with pytest.raises(IntegratorMissingError, match="pip install amuse-test-not-installed"):
+            _NotInstalled(mass_scale=10.0, softening=0.0)  # no worker without the package
+    assert not list(tmp_path.glob("*.h5*"))
 
 
 @pytest.mark.amuse

@@ -52,8 +52,8 @@ def test_ph4_settings_state_and_exact_time(rng):
 
 
 def test_unknown_integrator():
-    with pytest.raises(ValueError, match="integrator must be one of"):
-        make_integrator("hermite", mass_scale=1.0, softening=0.0)
+    with pytest.raises(ValueError, match=r"integrator must be one of 'ph4'.* got 'no-such-code'"):
+        make_integrator("no-such-code", mass_scale=1.0, softening=0.0)
 
 
 def test_petar_missing_gives_install_hint(monkeypatch):
