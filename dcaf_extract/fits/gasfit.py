@@ -31,6 +31,11 @@ above, t_ge and F_ret,max from the peak of the measured retention at the
 calibration shell f_cal, R_pl(t_ge) and tau_col from those (inside the model),
 and t_exp by a bounded scalar minimisation of the post-peak retention residual
 over all shells. Units: pc, Msun, Myr.
+
+The fits measure Plummer parameters: steps 1-3 and the model :func:`fit_two_phase`
+returns are those of the Plummer sphere (:mod:`dcaf_extract.models.plummer`), whatever
+profile a run later gives the gas. :func:`model_retention` evaluates any model on its
+own profile (docs/method.md section 2.1.2).
 """
 
 from dataclasses import dataclass, field
@@ -263,15 +268,16 @@ def reconstructed_retention(radii, scale, r_pl, r_pl0):
 def model_retention(model, t, radii):
     """Retention of a :class:`TwoPhaseGasModel` inside fixed radii (n_t, m).
 
-    M_pl(t)/M0 g(r_i; R_pl(t)) / g(r_i; R_pl0), evaluated at the measured radii
-    (for an exact Plummer cloud this equals ``model.retention(t, f_i)``).
+    M_pl(t)/M0 g(r_i; R_pl(t)) / g(r_i; R_pl0) with g the enclosed fraction of the
+    model's profile (``model.profile``), evaluated at the measured radii (for an exact
+    cloud of that profile this equals ``model.retention(t, f_i)``).
     """
     t = np.atleast_1d(np.asarray(t, dtype=float))
     radii = np.asarray(radii, dtype=float)
     s = np.asarray(model.mass(t)) / model.M0
-    return s[:, None] * _shape_ratio(
-        radii[None, :], np.asarray(model.scale_radius(t))[:, None], model.R_pl0
-    )
+    g = model.profile.enclosed_fraction
+    r_t = np.asarray(model.scale_radius(t))[:, None]
+    return s[:, None] * (g(radii[None, :], r_t) / g(radii[None, :], model.R_pl0))
 
 
 @dataclass(frozen=True)

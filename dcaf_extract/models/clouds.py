@@ -1,13 +1,15 @@
 """Spherical gas clouds for the synthetic writer, and log-normal density fluctuations.
 
-Each profile (Plummer, uniform sphere, truncated Gaussian sphere) is parametrised by a
-*Plummer-equivalent* scale radius ``a``: the profile has the half-mass radius of a
-Plummer sphere of scale radius ``a`` (1.30477 a). The uniform sphere of that half-mass
-radius has radius R_cl = a / 0.6083, the convention of docs/method.md section 2.4 that
-turns a uniform sphere into a Plummer; the Gaussian sphere (density
-exp(-r^2 / 2 s^2), truncated at r = 4 s) has s = 0.8488 a. A cloud whose mass M(t) and
-equivalent radius a(t) follow the two-phase law of section 1.4 therefore has the mass
-and half-mass radius of the law's Plummer sphere at every time, and a different shape.
+Each cloud profile (a truncated Plummer, a uniform sphere, a truncated Gaussian sphere)
+is a member of the profile family of :mod:`dcaf_extract.models.profiles` whose scale
+radius ``a`` is *Plummer-equivalent*: the cloud has the half-mass radius of the family's
+Plummer sphere of scale radius ``a`` (``PLUMMER.half_mass_radius(a)``, 1.30477 a). The
+uniform sphere of that half-mass radius has radius R_cl = a / 0.6083, the convention of
+docs/method.md section 2.4 that turns a uniform sphere into a Plummer; the Gaussian
+sphere (density exp(-r^2 / 2 s^2), truncated at r = 4 s) has s = 0.8488 a. A cloud
+whose mass M(t) and equivalent radius a(t) follow the two-phase law of section 1.4
+therefore has the mass and half-mass radius of the law's Plummer sphere at every time,
+and a different shape.
 
 :class:`LogNormalField` is a seeded random field F(x) of mean 1 whose logarithm is a
 Gaussian random field of standard deviation ``sigma`` smoothed on ``length`` (pc):
@@ -19,6 +21,7 @@ import numpy as np
 
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN
 from dcaf_extract.models import plummer
+from dcaf_extract.models.profiles import PLUMMER, RadialProfile, _fractions
 
 __all__ = [
     "PROFILES",
@@ -30,7 +33,9 @@ __all__ = [
     "point_mass_potential",
 ]
 
-_HALF = plummer.HALF_MASS_OVER_SCALE
+#: half-mass radius of the family's Plummer sphere of unit scale radius (1.30477): the
+#: half-mass radius every cloud of Plummer-equivalent scale radius 1 has
+_HALF = float(PLUMMER.half_mass_radius(1.0))
 
 
 def _isotropic(n, rng):
@@ -40,16 +45,14 @@ def _isotropic(n, rng):
     return np.column_stack((sin_t * np.cos(phi), sin_t * np.sin(phi), cos_t))
 
 
-class _Profile:
-    """Common interface: every method takes the Plummer-equivalent radius ``a`` (pc)."""
+class _Profile(RadialProfile):
+    """A cloud of the profile family; every method takes the Plummer-equivalent ``a`` (pc).
+
+    Besides the family's density, enclosed fraction, potential and radii: the radius
+    outside which the cloud holds no mass, the gravity and the sampling of positions.
+    """
 
     name = ""
-
-    def enclosed_fraction(self, r, a):
-        raise NotImplementedError
-
-    def density(self, r, mass, a):
-        raise NotImplementedError
 
     def potential(self, r, mass, a, *, G=G_PC_KMS2_PER_MSUN):
         raise NotImplementedError
@@ -59,14 +62,16 @@ class _Profile:
         raise NotImplementedError
 
     def _radius_of_fraction(self, u, a):
-        raise NotImplementedError
+        """Radius (pc) enclosing the checked fractions ``u``: the family's inverse."""
+        return a * self._unit_lagrangian_radius(u)
+
+    def _sample_radius(self, u, a):
+        """Radii (pc) of sampled fractions ``u`` (the exact inverse unless replaced)."""
+        return self._radius_of_fraction(u, a)
 
     def lagrangian_radius(self, fraction, a):
         """Radius (pc) enclosing mass ``fraction`` (0 < f < 1)."""
-        f = np.asarray(fraction, dtype=float)
-        if np.any((f <= 0) | (f >= 1)):
-            raise ValueError(f"mass fraction must lie in (0, 1), got {fraction!r}")
-        return self._radius_of_fraction(f, a)
+        return self._radius_of_fraction(_fractions(fraction), a)
 
     def gravity(self, positions, mass, a, *, G=G_PC_KMS2_PER_MSUN):
         """Acceleration ((km/s)^2 / pc) at ``positions`` (..., 3) pc about the centre."""
@@ -81,18 +86,23 @@ class _Profile:
         """``n`` positions (n, 3) pc about the centre, drawn from the profile."""
         u = rng.uniform(0.0, 1.0, size=n)
         u = np.clip(u, 1e-12, 1.0 - 1e-12)
-        return self._radius_of_fraction(u, a)[:, None] * _isotropic(n, rng)
+        return self._sample_radius(u, a)[:, None] * _isotropic(n, rng)
 
 
 class PlummerSphere(_Profile):
     """The Plummer sphere truncated at the radius enclosing ``r_max_fraction`` of its mass
     and renormalised to hold all of ``mass`` inside (what
-    :func:`dcaf_extract.models.plummer.sample_positions` draws from)."""
+    :func:`dcaf_extract.models.plummer.sample_positions` draws from).
+
+    Its potential and gravity are those of the untruncated sphere (the ideal writer's),
+    which neglects the fraction 1 - ``r_max_fraction`` of the mass moved inside.
+    """
 
     name = "plummer"
 
     def __init__(self, r_max_fraction=0.999):
         self.r_max_fraction = float(r_max_fraction)
+        self.values = {"r_max_fraction": self.r_max_fraction}
 
     def enclosed_fraction(self, r, a):
         return np.minimum(plummer.enclosed_fraction(r, a) / self.r_max_fraction, 1.0)
@@ -103,8 +113,6 @@ class PlummerSphere(_Profile):
         return np.where(r < self.max_radius(a), rho, 0.0)
 
     def potential(self, r, mass, a, *, G=G_PC_KMS2_PER_MSUN):
-        # potential and gravity neglect the truncation (a fraction 1 - r_max_fraction of
-        # the mass moved inside): those of the untruncated sphere, as the ideal writer's
         return plummer.potential(r, mass, a, G=G)
 
     def gravity(self, positions, mass, a, *, G=G_PC_KMS2_PER_MSUN):
@@ -122,11 +130,11 @@ class PlummerSphere(_Profile):
 
 
 class UniformSphere(_Profile):
-    """A sphere of uniform density and radius R_cl = 1.6439 a (the half-mass radius of
-    the Plummer of scale radius ``a``)."""
+    """A sphere of uniform density and radius R_cl = 1.6439 a: its half-mass radius
+    0.5^(1/3) R_cl is that of the family's Plummer sphere of scale radius ``a``."""
 
     name = "uniform"
-    #: R_cl / a
+    #: R_cl / a: the Plummer half-mass radius over the uniform sphere's r_h / R_cl
     RADIUS_OVER_SCALE = _HALF / 0.5 ** (1.0 / 3.0)
 
     def radius(self, a):
@@ -157,7 +165,12 @@ class UniformSphere(_Profile):
 
 class GaussianSphere(_Profile):
     """Density proportional to exp(-r^2 / 2 s^2) inside r = ``truncation`` s, zero outside,
-    with s chosen so that the half-mass radius is that of the Plummer of scale ``a``."""
+    with s chosen so that the half-mass radius is that of the family's Plummer sphere of
+    scale radius ``a``.
+
+    Its Lagrangian radius is the family's exact inverse of the enclosed fraction; positions
+    are drawn by linear interpolation in a table of 8193 radii (within 1e-6 of it).
+    """
 
     name = "gaussian"
 
@@ -165,9 +178,10 @@ class GaussianSphere(_Profile):
         from scipy.optimize import brentq
 
         self.truncation = float(truncation)
+        self.values = {"truncation": self.truncation}
         self._norm = self._unnormalised(self.truncation)
         x_half = brentq(lambda x: self._unnormalised(x) / self._norm - 0.5, 1e-6, self.truncation)
-        #: s / a
+        #: s / a: the Plummer half-mass radius over the Gaussian's r_h / s
         self.width_over_scale = _HALF / x_half
         self._x = np.linspace(0.0, self.truncation, 8193)
         self._u = self._unnormalised(self._x) / self._norm
@@ -210,7 +224,7 @@ class GaussianSphere(_Profile):
     def max_radius(self, a):
         return self.truncation * self.width(a)
 
-    def _radius_of_fraction(self, u, a):
+    def _sample_radius(self, u, a):
         return self.width(a) * np.interp(np.asarray(u, dtype=float), self._u, self._x)
 
 

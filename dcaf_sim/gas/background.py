@@ -4,7 +4,9 @@ A :class:`Background` (docs/method.md section 2.1) is a spherical gas profile ab
 (:mod:`dcaf_sim.gas.profiles`; Plummer: Phi = -G M / sqrt(r^2 + a^2)) whose mass
 M_pl(t) and scale radius R_pl(t) follow a time law (:mod:`dcaf_sim.gas.laws`:
 static, decaying, the two-phase law of section 1.4, or a table continued past
-its end, :mod:`dcaf_sim.gas.tabulated`). Profiles and laws are named in
+its end, :mod:`dcaf_sim.gas.tabulated`). The law is taken for the profile: a
+two-phase law's R_pl(t_ge) is the one of the background's profile (docs/method.md
+section 2.1.2). Profiles and laws are named in
 :data:`dcaf_sim.gas.PROFILES` and :data:`dcaf_sim.gas.LAWS`; a ``[gas]`` table
 names one of each (``profile`` defaults to "plummer") with the law's keys
 (:mod:`dcaf_sim.gas.schema`), and :func:`background_from_dict` builds it.
@@ -78,11 +80,13 @@ class Background:
     ----------
     profile : dcaf_sim.gas.profiles.RadialProfile
     law : dcaf_sim.gas.laws.TimeLaw
+        Taken for this profile (:meth:`~dcaf_sim.gas.laws.TimeLaw.for_profile`): a
+        two-phase law's R_pl(t_ge) is then the one of this profile.
     """
 
     def __init__(self, profile, law):
         self.profile = profile
-        self.law = law
+        self.law = law.for_profile(profile)
 
     # -- the law ----------------------------------------------------------------------
     def mass(self, t):

@@ -17,9 +17,13 @@ with a radial profile (:mod:`dcaf_sim.gas.profiles`) it is a background
 A subclass declares its keys (:attr:`TimeLaw.parameters`, from the one schema
 :mod:`dcaf_sim.gas.schema`), takes them as keyword arguments (checked once, by
 :func:`~dcaf_sim.gas.schema.check_values`) and defines the four functions of time
-and :meth:`TimeLaw.to_dict` (keyword arguments that rebuild it).
+and :meth:`TimeLaw.to_dict` (keyword arguments that rebuild it). A law whose
+M(t), R(t) depend on the radial profile (the two-phase law: its R_pl(t_ge) is the
+scale radius at which the profile holds f_cal F_ret,max inside r_cal) takes the
+background's profile through :meth:`TimeLaw.for_profile`; the others ignore it.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -81,6 +85,13 @@ class TimeLaw:
     def t_ge(self):
         """Its start of gas expulsion (Myr), or None for a law without one."""
         return None
+
+    def for_profile(self, profile):
+        """This law for gas of radial profile ``profile`` (a :class:`Background` asks).
+
+        The law itself here: its M(t) and R(t) do not depend on the profile.
+        """
+        return self
 
     def to_dict(self):
         """Its keys and values: ``type(self)(**law.to_dict())`` rebuilds it."""
@@ -213,7 +224,13 @@ class TwoPhaseLaw(TimeLaw):
     """The two-phase law of docs/method.md section 1.4 on the run clock.
 
     Keywords M0 (Msun), R_pl0 (pc), t_ge (Myr since t0), F_ret_max, t_exp (Myr),
-    f_cal (default 0.1), Mdot (Msun/Myr, default 0). :meth:`from_two_phase` takes a
+    f_cal (default 0.1), Mdot (Msun/Myr, default 0), and ``profile``, the radial
+    profile of the gas (default the Plummer sphere; not a key of its records: a
+    :class:`~dcaf_sim.gas.background.Background` gives the law its own profile,
+    :meth:`for_profile`). R_pl(t_ge) is the scale radius at which that profile holds
+    f_cal F_ret,max of M0 inside r_cal (docs/method.md section 2.1.2), so the retention
+    at the calibration shell at t_ge is F_ret,max for every profile.
+    :meth:`from_two_phase` takes a
     :class:`~dcaf_extract.models.gasmodel.TwoPhaseGasModel` on its own clock (run time t
     is its time t + t0).
     """
@@ -229,8 +246,10 @@ class TwoPhaseLaw(TimeLaw):
         gas_parameter("Mdot"),
     )
 
-    def __init__(self, **values):
+    def __init__(self, *, profile=None, **values):
         v = check_values(self.parameters, values)
+        if profile is not None:
+            v["profile"] = profile
         self._set(TwoPhaseGasModel(t0=0.0, **v))
 
     @classmethod
@@ -241,6 +260,25 @@ class TwoPhaseLaw(TimeLaw):
         law = cls.__new__(cls)
         law._set(two_phase)
         return law
+
+    def for_profile(self, profile):
+        """This law with R_pl(t_ge) and tau_col of gas of radial profile ``profile``."""
+        if profile == self.two_phase.profile:
+            return self
+        return type(self).from_two_phase(dataclasses.replace(self.two_phase, profile=profile))
+
+    @property
+    def profile(self):
+        """The radial profile its R_pl(t_ge) is for."""
+        return self.two_phase.profile
+
+    def __eq__(self, other):
+        same = super().__eq__(other)
+        if same is not True:
+            return same
+        return self.profile == getattr(other, "profile", self.profile)
+
+    __hash__ = TimeLaw.__hash__
 
     def _set(self, two_phase):
         self.two_phase = two_phase

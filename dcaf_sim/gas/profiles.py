@@ -1,13 +1,18 @@
 """Radial profiles of the gas: density, enclosed mass, potential, acceleration (pure numpy).
 
-A :class:`RadialProfile` is a homologous family of spherical density profiles
-about the origin, fixed by a total mass M (Msun) and a scale radius a (pc):
-rho(r; M, a) = M / a^3 f(r / a). A time law (:mod:`dcaf_sim.gas.laws`) gives
-M(t) and a(t); :class:`dcaf_sim.gas.background.Background` combines the two.
+A :class:`RadialProfile` is a member of the one profile family of
+:mod:`dcaf_extract.models.profiles` (a homologous spherical profile about the origin,
+fixed by a total mass M (Msun) and a scale radius a (pc): rho(r; M, a) =
+M / a^3 f(r / a)) with the dynamics an N-body background needs. A time law
+(:mod:`dcaf_sim.gas.laws`) gives M(t) and a(t);
+:class:`dcaf_sim.gas.background.Background` combines the two.
 
 A subclass defines :meth:`~RadialProfile.density`,
-:meth:`~RadialProfile.enclosed_mass` and :meth:`~RadialProfile.potential`;
-everything else has a general form it may replace by a closed one:
+:meth:`~RadialProfile.enclosed_mass` (or the enclosed fraction) and
+:meth:`~RadialProfile.potential`; the family gives the Lagrangian and half-mass
+radii and the scale radius that holds a fraction inside a radius (what the two-phase
+law and the grid's Table 2 models ask of it: docs/method.md section 2.1.2), and
+everything else here has a general form it may replace by a closed one:
 
 - acceleration -G M(<r) x / r^3;
 - the potential's rate of change at fixed position, for any homologous family
@@ -21,8 +26,11 @@ everything else has a general form it may replace by a closed one:
   cut at the escape speed and widened to keep the mean v^2 = 3 sigma^2), for stars
   started in virial equilibrium (:func:`dcaf_sim.formation.virial`).
 
-:class:`Plummer` (docs/method.md section 1.4) has closed forms for all of them.
-Units: r pc, M Msun, potentials (km/s)^2, accelerations (km/s)^2 / pc, times Myr.
+:class:`Plummer` (docs/method.md section 1.4) has closed forms for all of them;
+:class:`Hernquist` (Hernquist 1990) for its density, mass, potential and radii (the
+family's), the general forms for the rest. Each is the family's class of the same
+name with these dynamics. Units: r pc, M Msun, potentials (km/s)^2, accelerations
+(km/s)^2 / pc, times Myr.
 """
 
 import math
@@ -31,11 +39,12 @@ import numpy as np
 
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN
 from dcaf_extract.models import plummer
+from dcaf_extract.models import profiles as family
 from dcaf_sim.timesteps import dynamical_time
 
 from .schema import check_values
 
-__all__ = ["RadialProfile", "Plummer", "G"]
+__all__ = ["RadialProfile", "Plummer", "Hernquist", "G"]
 
 G = G_PC_KMS2_PER_MSUN
 
@@ -43,7 +52,7 @@ G = G_PC_KMS2_PER_MSUN
 R_MAX_FRACTION = 0.999
 
 
-class RadialProfile:
+class RadialProfile(family.RadialProfile):
     """A spherical gas profile of mass M and scale radius a (module docstring).
 
     Parameters
@@ -60,19 +69,6 @@ class RadialProfile:
 
     def __init__(self, **values):
         self.values = check_values(self.parameters, values)
-
-    # -- to be provided -------------------------------------------------------------
-    def density(self, r, mass, radius):
-        """Density (Msun/pc^3) at radius ``r`` (pc)."""
-        raise NotImplementedError
-
-    def enclosed_mass(self, r, mass, radius):
-        """Mass (Msun) inside radius ``r`` (pc)."""
-        raise NotImplementedError
-
-    def potential(self, r, mass, radius):
-        """Specific potential ((km/s)^2) at radius ``r`` (pc), zero at infinity."""
-        raise NotImplementedError
 
     # -- general forms --------------------------------------------------------------
     def acceleration(self, pos, mass, radius):
@@ -152,23 +148,6 @@ class RadialProfile:
         r = np.clip(np.asarray(r, dtype=float), x[0], x[-1])
         return np.sqrt(np.clip(np.interp(np.log(r), lnx, s2), 0.0, None))
 
-    # -- records ----------------------------------------------------------------------
-    def to_dict(self):
-        """Its shape parameters (none for most profiles)."""
-        return dict(self.values)
-
-    def __eq__(self, other):
-        if not isinstance(other, RadialProfile):
-            return NotImplemented
-        return self.name == other.name and self.to_dict() == other.to_dict()
-
-    def __hash__(self):
-        return hash((self.name, tuple(sorted(self.to_dict().items()))))
-
-    def __repr__(self):
-        params = ", ".join(f"{k}={v!r}" for k, v in self.to_dict().items())
-        return f"{type(self).__name__}({params})"
-
 
 def _truncated_width(sigma, v_esc, *, iterations=50):
     """Width s of a 3-D Maxwellian cut at v_esc whose mean v^2 is 3 sigma^2.
@@ -202,19 +181,13 @@ def _isotropic_unit_vectors(n, rng):
     return np.column_stack((sin_theta * np.cos(phi), sin_theta * np.sin(phi), cos_theta))
 
 
-class Plummer(RadialProfile):
-    """The Plummer sphere, rho = 3 M / (4 pi a^3) (1 + r^2/a^2)^(-5/2) (closed forms)."""
+class Plummer(RadialProfile, family.Plummer):
+    """The Plummer sphere, rho = 3 M / (4 pi a^3) (1 + r^2/a^2)^(-5/2) (closed forms).
+
+    Density, mass, potential and radii are :class:`dcaf_extract.models.profiles.Plummer`'s.
+    """
 
     name = "plummer"
-
-    def density(self, r, mass, radius):
-        return plummer.density(r, mass, radius)
-
-    def enclosed_mass(self, r, mass, radius):
-        return plummer.enclosed_mass(r, mass, radius)
-
-    def potential(self, r, mass, radius):
-        return plummer.potential(r, mass, radius, G=G)
 
     def acceleration(self, pos, mass, radius):
         return plummer.gravity(pos, mass, radius, G=G)
@@ -252,3 +225,14 @@ def _plummer_speed_fractions(n, rng):
         out[filled : filled + take] = accepted[:take]
         filled += take
     return out
+
+
+class Hernquist(RadialProfile, family.Hernquist):
+    """The Hernquist (1990) sphere, rho = M a / (2 pi r (r + a)^3).
+
+    Density, mass, potential and radii are
+    :class:`dcaf_extract.models.profiles.Hernquist`'s; the acceleration
+    -G M x / (r (r + a)^2) and the rest are the general forms.
+    """
+
+    name = "hernquist"

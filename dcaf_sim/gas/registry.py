@@ -1,9 +1,10 @@
 """The registries of gas profiles and time laws (the one list of each).
 
-Adding a profile (e.g. a Hernquist sphere) is one module with a
-:class:`~dcaf_sim.gas.profiles.RadialProfile` subclass and one line in
-:data:`PROFILES`; a time law, one :class:`~dcaf_sim.gas.laws.TimeLaw` subclass and
-one line in :data:`LAWS` (docs/design.md shows both).
+Adding a profile is one module with a
+:class:`~dcaf_sim.gas.profiles.RadialProfile` subclass (a member of the profile
+family of :mod:`dcaf_extract.models.profiles`) and one line in :data:`PROFILES`; a
+time law, one :class:`~dcaf_sim.gas.laws.TimeLaw` subclass and one line in
+:data:`LAWS` (docs/design.md shows both).
 """
 
 from ..registry import Registry
@@ -11,7 +12,13 @@ from ..registry import Registry
 __all__ = ["PROFILES", "LAWS", "DEFAULT_PROFILE"]
 
 #: radial profiles of the gas: ``[gas] profile`` -> class
-PROFILES = Registry("gas profile", {"plummer": "dcaf_sim.gas.profiles:Plummer"})
+PROFILES = Registry(
+    "gas profile",
+    {
+        "plummer": "dcaf_sim.gas.profiles:Plummer",
+        "hernquist": "dcaf_sim.gas.profiles:Hernquist",
+    },
+)
 
 #: time laws of the gas's mass and scale radius: ``[gas] law`` -> class
 LAWS = Registry(

@@ -62,7 +62,7 @@ from pathlib import Path
 import numpy as np
 
 from dcaf_sim.config import PATH_KEYS, paths
-from dcaf_sim.gas.registry import LAWS
+from dcaf_sim.gas.registry import LAWS, PROFILES
 from dcaf_sim.gas.schema import upgrade_gas_table
 from dcaf_sim.grid.models import (
     DEFAULT_DT_OUTPUT,
@@ -246,6 +246,15 @@ def run_config(model, realization, seed, *, overrides=None, dt_output=DEFAULT_DT
     return _merge(cfg, overrides)
 
 
+def _config_profile(gas, where):
+    """The gas profile a grid's ``[config.gas]`` names (with its shape parameters), or None
+    for the default."""
+    if not isinstance(gas, dict) or gas.get("profile") is None:
+        return None
+    cls = PROFILES.get_named(gas["profile"], key=f"{where} [config.gas] profile")
+    return cls(**{q.name: gas[q.name] for q in cls.parameters if q.name in gas})
+
+
 def _merge(base, extra):
     out = copy.deepcopy(base)
     for k, v in extra.items():
@@ -277,6 +286,9 @@ def grid_from_dict(d, *, source="", base_dir=None):
     n_real = check_count(d.get("realizations", 1), "realizations", where)
     defaults = dict(d.get("defaults", {}))
     dt_output = float(d.get("config", {}).get("run", {}).get("dt_output", DEFAULT_DT_OUTPUT))
+    # a [config.gas] profile: the Table 2 models' R_pl0 gives that profile the uniform
+    # sphere's half-mass radius (docs/method.md section 2.1.2)
+    profile = _config_profile(d.get("config", {}).get("gas", {}), where)
     models = []
     product = d.get("product", {})
     if product:
@@ -286,10 +298,16 @@ def grid_from_dict(d, *, source="", base_dir=None):
                 raise ValueError(f"{where}: [product] {k} must be a non-empty list")
         for i, combo in enumerate(itertools.product(*(product[k] for k in keys))):
             spec = {"realizations": n_real, **defaults, **dict(zip(keys, combo, strict=True))}
-            models.append(table2_model(spec, where=f"{where} product #{i}", dt_output=dt_output))
+            models.append(
+                table2_model(
+                    spec, where=f"{where} product #{i}", dt_output=dt_output, profile=profile
+                )
+            )
     for i, m in enumerate(d.get("models", [])):
         spec = {"realizations": n_real, **defaults, **m}
-        models.append(table2_model(spec, where=f"{where} models[{i}]", dt_output=dt_output))
+        models.append(
+            table2_model(spec, where=f"{where} models[{i}]", dt_output=dt_output, profile=profile)
+        )
     for i, b in enumerate(d.get("benchmarks", [])):
         if "path" not in b:
             raise ValueError(f"{where} benchmarks[{i}]: missing 'path'")

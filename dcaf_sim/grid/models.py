@@ -5,9 +5,12 @@ of realizations; :mod:`dcaf_sim.grid` expands a grid of them into runs.
 
 Table 2 models (docs/method.md section 2.4) derive M_cl = M_star / SFE, R_cl = (8 G M_cl
 t_ff^2 / pi^2)^(1/3) (the uniform sphere of mass M_cl with free-fall time
-t_ff), M0 = M_cl, R_pl0 = 0.5^(1/3) R_cl / 1.3048 (the Plummer with that
-sphere's half-mass radius), t_ge = (t_ge/t_ff) t_ff, t_exp = (t_exp/t_ff) t_ff,
-R_pl_star = eta_r R_pl0. Benchmark models take M0, R_pl0, t_ge, t_exp,
+t_ff), M0 = M_cl, R_pl0 the scale radius that gives the gas profile that sphere's
+half-mass radius 0.5^(1/3) R_cl (:func:`table2_scale_radius`: 0.5^(1/3) R_cl / 1.3048
+= 0.6083 R_cl for the Plummer sphere, 0.5^(1/3) R_cl / (1 + sqrt 2) = 0.3288 R_cl for
+the Hernquist sphere; docs/method.md section 2.1.2), t_ge = (t_ge/t_ff) t_ff,
+t_exp = (t_exp/t_ff) t_ff, R_pl_star = eta_r R_pl0; :func:`table2_free_fall_time`
+reads t_ff back from M0 and R_pl0 the same way. Benchmark models take M0, R_pl0, t_ge, t_exp,
 F_ret_max, eta_r, eta_sigma, kappa_sigma, M_star, t_ff, SFE from the table.
 
 Run length (docs/method.md section 2.4.1): ``t_end = "auto"`` runs a model to
@@ -32,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from dcaf_extract.constants import G_PC_KMS2_PER_MSUN, MYR_PER_PC_PER_KMS
-from dcaf_extract.models.plummer import HALF_MASS_OVER_SCALE
+from dcaf_sim.gas.registry import DEFAULT_PROFILE, PROFILES
 
 __all__ = [
     "SEED_PARAMETERS",
@@ -40,6 +43,8 @@ __all__ = [
     "DEFAULT_DT_OUTPUT",
     "Model",
     "cloud_radius",
+    "table2_scale_radius",
+    "table2_free_fall_time",
     "measurement_times",
     "auto_t_end",
     "realization_seed",
@@ -132,6 +137,43 @@ def cloud_radius(cloud_mass, t_ff, *, G=G_PC_KMS2_PER_MSUN):
     return float((8.0 * G * cloud_mass * t**2 / np.pi**2) ** (1.0 / 3.0))
 
 
+#: half-mass radius of a uniform sphere in units of its radius, 0.5^(1/3)
+UNIFORM_HALF_MASS_OVER_RADIUS = 0.5 ** (1.0 / 3.0)
+
+
+def _gas_profile(profile):
+    """A profile object from None (the default profile), a PROFILES name or a profile."""
+    if profile is None:
+        profile = DEFAULT_PROFILE
+    if isinstance(profile, str):
+        return PROFILES.get_named(profile, key="profile")()
+    return profile
+
+
+def table2_scale_radius(cloud_radius, profile=None):
+    """R_pl0 (pc) of the gas profile with the half-mass radius of the uniform sphere.
+
+    The scale radius at which ``profile`` (a :data:`dcaf_sim.gas.PROFILES` name or a
+    profile; default the Plummer sphere) has the half-mass radius 0.5^(1/3) R_cl of the
+    uniform sphere of radius ``cloud_radius`` (pc): 0.6083 R_cl for the Plummer sphere
+    (docs/method.md section 2.4), 0.3288 R_cl for the Hernquist sphere.
+    """
+    r_h = UNIFORM_HALF_MASS_OVER_RADIUS * cloud_radius
+    return float(_gas_profile(profile).radius_for_half_mass(r_h))
+
+
+def table2_free_fall_time(mass, scale_radius, profile=None, *, G=G_PC_KMS2_PER_MSUN):
+    """t_ff (Myr) of a Table 2 cloud read back from its gas ``mass`` (Msun) and R_pl0 (pc).
+
+    The inverse of :func:`table2_scale_radius` and :func:`cloud_radius`: R_cl =
+    r_h(R_pl0) / 0.5^(1/3) with r_h the half-mass radius of ``profile`` (default the
+    Plummer sphere), t_ff = pi sqrt(R_cl^3 / (8 G M)).
+    """
+    r_h = float(_gas_profile(profile).half_mass_radius(scale_radius))
+    r_cl = r_h / UNIFORM_HALF_MASS_OVER_RADIUS
+    return float(np.pi * np.sqrt(r_cl**3 / (8.0 * G * mass)) * MYR_PER_PC_PER_KMS)
+
+
 def check_count(value, key, where, *, minimum=1):
     """An integer option of a grid file (``realizations``, ``seed``): an int, >= minimum.
 
@@ -193,10 +235,12 @@ def _name(p):
     )
 
 
-def table2_model(spec, *, where="model", dt_output=DEFAULT_DT_OUTPUT):
+def table2_model(spec, *, where="model", dt_output=DEFAULT_DT_OUTPUT, profile=None):
     """A :class:`Model` from Table 2 style parameters (dict; see the module docstring).
 
-    ``dt_output`` (Myr) is the output cadence ``t_end = "auto"`` rounds up to.
+    ``dt_output`` (Myr) is the output cadence ``t_end = "auto"`` rounds up to;
+    ``profile`` (a :data:`dcaf_sim.gas.PROFILES` name or a profile; default the Plummer
+    sphere) the gas profile R_pl0 is the scale radius of (:func:`table2_scale_radius`).
     """
     unknown = set(spec) - _TABLE2_KEYS
     if unknown:
@@ -222,7 +266,7 @@ def table2_model(spec, *, where="model", dt_output=DEFAULT_DT_OUTPUT):
     p["M_cl"] = p["M_star"] / p["SFE"]
     p["R_cl"] = cloud_radius(p["M_cl"], p["t_ff"])
     p["M0"] = p["M_cl"]
-    p["R_pl0"] = 0.5 ** (1.0 / 3.0) * p["R_cl"] / HALF_MASS_OVER_SCALE
+    p["R_pl0"] = table2_scale_radius(p["R_cl"], profile)
     p["R_pl_star"] = p["eta_r"] * p["R_pl0"]
     p["source"] = "table2"
     name = str(spec.get("name") or _name(p))

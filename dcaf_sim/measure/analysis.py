@@ -27,9 +27,10 @@ and ``values["notes"]`` says why.
 
 Normalisations (docs/method.md sections 2.5.1, 2.5.2): sigma_* =
 eta_sigma sqrt(G M_pl(0) / R_pl(0)) (1-D), n_* = 3 N_final / (8 pi R_pl(0)^3),
-with the gas Plummer parameters at t0; the stellar variant of n_* (R_pl,*)
-under ``*_stellar`` names. sigma_max is reported in 1-D and 3-D; the paper's
-ratios use the 3-D one unless ``sigma_max_dim="1d"``.
+with the gas Plummer parameters at t0; for another gas profile R_pl(0) is its
+Plummer-equivalent radius, r_h(0) / 1.30477 (docs/method.md section 2.1.2). The
+stellar variant of n_* (R_pl,*) under ``*_stellar`` names. sigma_max is reported
+in 1-D and 3-D; the paper's ratios use the 3-D one unless ``sigma_max_dim="1d"``.
 
 Structure: :func:`analyze_run` builds a :class:`RunContext` (the per-output
 measurements, the model's times, the background) and asks each measurement
@@ -328,23 +329,28 @@ def before_expansion(ctx, values):
 
 
 def normalisations(ctx, values):
-    """sigma_*, n_* (gas and stellar R_pl) and the ratios of the maxima to them."""
+    """sigma_*, n_* (gas and stellar R_pl) and the ratios of the maxima to them.
+
+    The gas R_pl at t0 is the profile's Plummer-equivalent radius (the scale radius
+    itself for the Plummer sphere: docs/method.md section 2.1.2).
+    """
     m0 = float(ctx.background.mass(0.0))
     r0 = float(ctx.background.scale_radius(0.0))
+    r_eq = float(ctx.background.profile.plummer_equivalent_radius(r0))
     eta_sigma, eta_r = ctx.param("eta_sigma"), ctx.param("eta_r")
     # N_*,final: the stars at the last output (a run's model N_star may be its source's)
     n_final = float(ctx.series["n_stars"][-1])
     r_pl_star = ctx.param("R_pl_star")
     if not math.isfinite(r_pl_star):
         r_pl_star = eta_r * r0
-    sigma_star = measure.sigma_star(eta_sigma, m0, r0) if m0 > 0 else math.nan
+    sigma_star = measure.sigma_star(eta_sigma, m0, r_eq) if m0 > 0 else math.nan
     if not math.isfinite(sigma_star):
         ctx.not_measured("sigma_*", "the run has no gas at t0 or no eta_sigma")
     v = {
         "N_final": int(n_final),
         "R_pl_star": r_pl_star,
         "sigma_star_1d_kms": sigma_star,
-        "n_star_pc3": measure.n_star(n_final, r0),
+        "n_star_pc3": measure.n_star(n_final, r_eq),
         "n_star_stellar_pc3": measure.n_star(n_final, r_pl_star),
     }
     n_max = values["n_max_pc3"]

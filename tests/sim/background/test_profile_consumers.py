@@ -1,0 +1,188 @@
+"""What goes through the gas profile: the two-phase model and its records, the
+background's law, the fits' model retention, the synthetic clouds and the run's
+normalisations (docs/method.md section 2.1.2)."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from dcaf_extract.constants import G_PC_KMS2_PER_MSUN as G
+from dcaf_extract.fits.gasfit import model_retention
+from dcaf_extract.models import clouds, plummer
+from dcaf_extract.models import profiles as family
+from dcaf_extract.models.gasmodel import TwoPhaseGasModel, radius_at_peak
+from dcaf_sim.gas.background import Background, ParameterizedPlummer, TabulatedPlummer
+from dcaf_sim.gas.laws import StaticLaw, TwoPhaseLaw
+from dcaf_sim.gas.profiles import Hernquist, Plummer
+from dcaf_sim.measure.analysis import analyze_run
+from dcaf_sim.run import runfile
+
+BASE = dict(M0=1.0e4, R_pl0=4.0, t_ge=3.0, F_ret_max=2.5, t_exp=1.5)
+
+
+def test_the_plummer_model_is_the_papers_equations():
+    m = TwoPhaseGasModel(**BASE)
+    assert m.profile == family.PLUMMER
+    r_cal = float(plummer.lagrangian_radius(0.1, 4.0))
+    assert m.r_cal == r_cal
+    assert m.R_pl_ge == float(r_cal * np.sqrt((0.1 * 2.5) ** (-2.0 / 3.0) - 1.0))  # eq. 9
+    assert radius_at_peak(r_cal, 0.1, 2.5) == m.R_pl_ge
+
+
+def test_a_record_without_a_profile_is_plummer_and_others_say_theirs():
+    plain = TwoPhaseGasModel(**BASE)
+    assert "profile" not in plain.to_dict()  # records as before
+    assert TwoPhaseGasModel(**plain.to_dict()) == plain
+    hern = TwoPhaseGasModel(**BASE, profile="hernquist")
+    assert hern.to_dict()["profile"] == "hernquist"
+    assert TwoPhaseGasModel(**hern.to_dict()) == hern != plain
+    assert TwoPhaseGasModel(**BASE, profile=Hernquist()) == hern  # dcaf_sim's, the same
+    with pytest.raises(ValueError, match="profile must be"):
+        TwoPhaseGasModel(**BASE, profile="isothermal")
+
+
+def test_the_hernquist_model_retention_goes_through_its_profile():
+    m = TwoPhaseGasModel(**BASE, profile="hernquist")
+    h = family.Hernquist()
+    assert h.enclosed_fraction(m.r_cal, 4.0) == pytest.approx(0.1, rel=1e-14)
+    assert h.enclosed_fraction(m.r_cal, m.R_pl_ge) == pytest.approx(0.25, rel=1e-14)
+    t = np.array([0.0, 1.0, 3.0, 4.5])
+    f = np.array([0.05, 0.1, 0.5])
+    radii = h.lagrangian_radius(f, 4.0)
+    np.testing.assert_allclose(model_retention(m, t, radii), m.retention(t, f), rtol=1e-12)
+    assert m.retention(m.t_ge, m.f_cal) == pytest.approx(2.5, rel=1e-12)
+    # the Plummer sphere's R_pl(t_ge) on this profile would realise 1.74, not the 2.5 asked
+    wrong = h.enclosed_fraction(m.r_cal, TwoPhaseGasModel(**BASE).R_pl_ge) / 0.1
+    assert wrong == pytest.approx(1.74, abs=0.01)
+
+
+def test_a_background_gives_its_law_its_profile():
+    law = TwoPhaseLaw(M0=5000.0, R_pl0=1.2, t_ge=1.0, F_ret_max=2.0, t_exp=0.5)
+    assert law.profile == family.PLUMMER
+    assert Background(Plummer(), law).law is law  # the same profile: the same law
+    bg = Background(Hernquist(), law)
+    assert bg.law.profile == Hernquist() and bg.law.to_dict() == law.to_dict()
+    assert bg.law != law and float(bg.scale_radius(1.0)) < float(law.scale_radius(1.0))
+    assert TwoPhaseLaw(profile=Hernquist(), **law.to_dict()) == bg.law
+    # laws that do not depend on the profile are kept as they are
+    static = StaticLaw(M0=10.0, R_pl0=1.0)
+    assert Background(Hernquist(), static).law is static
+    # a Plummer background of a model given for another profile is Plummer's
+    hern = TwoPhaseGasModel(**BASE, profile="hernquist")
+    assert ParameterizedPlummer(hern).law.profile == family.PLUMMER
+    assert ParameterizedPlummer(hern).law.two_phase == dataclasses.replace(
+        hern, profile=family.PLUMMER
+    )
+
+
+def test_a_tabulated_law_keeps_the_extractions_continuation():
+    cont = TwoPhaseLaw(M0=100.0, R_pl0=1.0, t_ge=1.0, F_ret_max=2.0, t_exp=1.0)
+    table = TabulatedPlummer([0.0, 0.5], [100.0, 100.0], [1.0, 0.9], continuation=cont)
+    bg = Background(Hernquist(), table.law)
+    assert bg.law is table.law and bg.law.continuation.profile == family.PLUMMER
+
+
+@pytest.mark.parametrize("name", ["uniform", "gaussian"])
+def test_the_clouds_are_members_of_the_family(name, rng):
+    p = clouds.cloud_profile(name)
+    assert isinstance(p, family.RadialProfile)
+    a = 1.3
+    # the Plummer-equivalent convention: the half-mass radius of the Plummer of scale a
+    assert float(p.half_mass_radius(a)) == pytest.approx(
+        float(family.PLUMMER.half_mass_radius(a)), rel=1e-12
+    )
+    assert float(p.plummer_equivalent_radius(a)) == pytest.approx(a, rel=1e-12)
+    f = np.array([0.01, 0.1, 0.5, 0.9])
+    np.testing.assert_allclose(p.enclosed_fraction(p.lagrangian_radius(f, a), a), f, rtol=1e-10)
+    r = np.linspace(0.05, 0.95, 7) * p.max_radius(a)
+    h = 1e-5 * r
+    slope = (p.potential(r + h, 50.0, a) - p.potential(r - h, 50.0, a)) / (2 * h)
+    np.testing.assert_allclose(slope, G * p.enclosed_mass(r, 50.0, a) / r**2, rtol=1e-6)
+    assert p.to_dict() == ({"truncation": 4.0} if name == "gaussian" else {})
+
+
+def test_the_uniform_cloud_is_the_papers_uniform_sphere():
+    u = clouds.UniformSphere()
+    assert u.RADIUS_OVER_SCALE == plummer.HALF_MASS_OVER_SCALE / 0.5 ** (1.0 / 3.0)
+    assert 1.0 / u.RADIUS_OVER_SCALE == pytest.approx(0.6083, rel=1e-4)
+
+
+def _run(path, profile, m0, a):
+    """A RUN.h5 of 40 stars at rest in static gas of ``profile`` (two outputs)."""
+    rng = np.random.default_rng(3)
+    bg = Background(profile, StaticLaw(M0=m0, R_pl0=a))
+    n = 40
+    runfile.create_run(
+        path,
+        attrs={
+            "config": {"run": {"softening": 0.0}},
+            "model": {"t_ge": 0.5, "t_ff": 1.0, "t_exp": 1.0, "eta_sigma": 0.3, "eta_r": 0.5},
+            "background": bg.to_dict(),
+            "seed": 3,
+        },
+    )
+    pos = rng.normal(size=(n, 3))
+    outputs = [
+        {
+            "index": i,
+            "time_myr": t,
+            "M_pl": m0,
+            "R_pl": a,
+            "id": np.arange(n),
+            "mass": np.ones(n),
+            "t_birth": np.zeros(n),
+            "position": pos,
+            "velocity": rng.normal(size=(n, 3)),
+            "energy": {k: 0.0 for k in runfile.ENERGY_FIELDS},
+        }
+        for i, t in enumerate((0.0, 0.5))
+    ]
+    runfile.append_outputs(path, outputs, complete=True)
+    return path
+
+
+def test_the_normalisations_take_the_plummer_equivalent_radius(tmp_path):
+    m0, a = 900.0, 0.4
+    hern = analyze_run(_run(tmp_path / "h.h5", Hernquist(), m0, a)).values
+    plum = analyze_run(_run(tmp_path / "p.h5", Plummer(), m0, a)).values
+    # Plummer: R_pl(0) itself (bitwise: the paper's sigma_* and n_*)
+    assert plum["sigma_star_1d_kms"] == 0.3 * math.sqrt(G * m0 / a)
+    assert plum["n_star_pc3"] == 3.0 * 40 / (8.0 * np.pi * a**3)
+    # Hernquist: the Plummer radius of the same half-mass radius, (1 + sqrt 2) a / 1.30477
+    r_eq = (1.0 + math.sqrt(2.0)) * a / plummer.HALF_MASS_OVER_SCALE
+    assert hern["sigma_star_1d_kms"] == pytest.approx(0.3 * math.sqrt(G * m0 / r_eq), rel=1e-14)
+    assert hern["n_star_pc3"] == pytest.approx(3.0 * 40 / (8.0 * np.pi * r_eq**3), rel=1e-14)
+    # the stellar scale is what the births took, eta_r times the scale radius
+    assert hern["R_pl_star"] == plum["R_pl_star"] == 0.5 * a
+
+
+def test_a_grid_file_asks_for_its_profile_and_gets_its_half_mass_radius():
+    """[config.gas] profile = "hernquist": the Table 2 models' R_pl0 gives the Hernquist
+    gas the uniform sphere's half-mass radius, and every realization runs in it."""
+    from dcaf_sim.config import RunConfig
+    from dcaf_sim.grid import grid_from_dict
+    from dcaf_sim.grid.models import cloud_radius, table2_scale_radius
+
+    spec = {
+        "realizations": 1,
+        "models": [
+            {"M_star": 100.0, "SFE": 0.15, "F_ret_max": 2.0, "t_ff": 1.0,
+             "t_ge_over_tff": 1.0, "t_exp_over_tff": 0.5, "eta_sigma": 0.3, "eta_r": 0.5,
+             "kappa_sigma": 1.8}
+        ],
+        "config": {"gas": {"profile": "hernquist"}, "stars": {"n_stars": 20, "imf": "equal"}},
+    }  # fmt: skip
+    grid = grid_from_dict(spec)
+    model = grid.models[0]
+    r_cl = cloud_radius(100.0 / 0.15, 1.0)
+    assert model.params["R_pl0"] == pytest.approx(
+        table2_scale_radius(r_cl, "hernquist"), rel=1e-12
+    )
+    assert model.params["R_pl0"] != pytest.approx(table2_scale_radius(r_cl), rel=1e-3)
+    config = RunConfig.from_dict(grid.tasks()[0].config)
+    background = config.gas.background
+    assert background.profile.name == "hernquist"
+    r_h = background.profile.half_mass_radius(float(background.scale_radius(0.0)))
+    assert r_h == pytest.approx(0.5 ** (1 / 3) * r_cl, rel=1e-12)
