@@ -1,8 +1,9 @@
 """Measurements of runs (docs/method.md section 2.5).
 
 - ``core``: the pure measurements (re-exported here); ``analysis``: RUN.h5 ->
-  measurements; ``columns``: their columns; ``ensemble``: over realizations;
-  ``binaries``: bound pairs; ``local_density``.
+  measurements, asked of each function of ``run_measurements``; ``columns``: their
+  columns; ``ensemble``: over realizations; ``binaries``: bound pairs;
+  ``local_density``.
 
 May import: ``run.runfile``, ``dcaf_extract.models``.
 """
