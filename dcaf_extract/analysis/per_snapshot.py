@@ -56,6 +56,8 @@ __all__ = [
     "ambient_radius",
     "DEFAULT_AMBIENT_CONTRAST",
     "inflow_rates",
+    "inflow_from_sums",
+    "inflow_shell_edges",
     "DEFAULT_FLOW_SHELL_WIDTH",
 ]
 
@@ -192,15 +194,29 @@ def inflow_rates(r, mass, radial_velocity, radii, *, width=DEFAULT_FLOW_SHELL_WI
     (a shell average of the flux density; exact for a steady flow through the shell).
     """
     radii = np.asarray(radii, dtype=float)
-    lo, hi = radii * (1.0 - 0.5 * width), radii * (1.0 + 0.5 * width)
+    edges = inflow_shell_edges(radii, width)
     # one search of every element among the shells' edges; the shells may overlap, so
     # each shell's sum is a difference of the cumulative sums between the edges
-    edges = np.unique(np.concatenate((lo, hi)))
     between = np.bincount(
         np.searchsorted(edges, r, side="right"),
         weights=mass * radial_velocity,
         minlength=len(edges) + 1,
     )
+    return inflow_from_sums(between, edges, radii, width)
+
+
+def inflow_shell_edges(radii, width=DEFAULT_FLOW_SHELL_WIDTH):
+    """The sorted edges (pc) of the shells of :func:`inflow_rates` about ``radii``."""
+    radii = np.asarray(radii, dtype=float)
+    return np.unique(np.concatenate((radii * (1.0 - 0.5 * width), radii * (1.0 + 0.5 * width))))
+
+
+def inflow_from_sums(between, edges, radii, width=DEFAULT_FLOW_SHELL_WIDTH):
+    """:func:`inflow_rates` (Msun/Myr, positive inward) from ``between``, the sums of
+    m v_r (Msun km/s) between the :func:`inflow_shell_edges` (``searchsorted(edges, r,
+    "right")`` places an element)."""
+    radii = np.asarray(radii, dtype=float)
+    lo, hi = radii * (1.0 - 0.5 * width), radii * (1.0 + 0.5 * width)
     cum = np.concatenate(([0.0], np.cumsum(between)))
     i_lo = np.searchsorted(edges, lo, side="right")
     i_hi = np.searchsorted(edges, hi, side="left")

@@ -28,6 +28,7 @@ __all__ = [
     "check_center",
     "gas_half_mass_radius",
     "shrinking_sphere_center",
+    "shrink_tracers",
     "stellar_mass_radius",
     "region_radius",
     "tracers",
@@ -212,6 +213,14 @@ def shrinking_sphere_center(
         xs = x[keep]
     else:
         xs, ms = x, m
+    return shrink_tracers(xs, ms, shrink=shrink, stop_fraction=stop_fraction)
+
+
+def shrink_tracers(xs, ms, *, shrink=DEFAULT_SHRINK_FACTOR, stop_fraction=DEFAULT_SHRINK_STOP):
+    """The shrinking sphere of :func:`shrinking_sphere_center` on given tracers: positions
+    ``xs`` (k, 3) pc and weights ``ms`` (k,) Msun; returns the centre (3,) pc."""
+    xs = np.asarray(xs, dtype=float).reshape(-1, 3)
+    ms = np.asarray(ms, dtype=float)
     total = float(ms.sum())
     c = (ms @ xs) / total
     r = float(np.sqrt(np.max(np.einsum("ij,ij->i", xs - c, xs - c))))

@@ -41,6 +41,7 @@ from .yt_support import index_filename, quiet_yt, to_inplace
 __all__ = [
     "OPTIONAL_GAS_FIELDS",
     "check_gas_fields",
+    "gas_field_columns",
     "load_yt",
     "read_columns",
     "read_snapshot",
@@ -106,6 +107,23 @@ def read_columns(files, group, columns):
         if scale is not None:
             out[key] *= scale
     return out
+
+
+def gas_field_columns(layout, units, wanted):
+    """The gas fields to read: D-CAF name -> (dataset, code unit in D-CAF units, unit)."""
+    lu, vu = units.length_pc, units.velocity_kms
+    fields = {
+        "position": ("Coordinates", lu, "pc"),
+        "mass": ("Masses", units.mass_msun, "Msun"),
+        "density": ("Density", units.density_msun_pc3, "Msun/pc**3"),
+    }
+    if "velocity" in wanted:
+        fields["velocity"] = ("Velocities", vu, "km/s")
+    if "smoothing_length" in wanted and layout.has_smoothing_length:
+        fields["smoothing_length"] = ("SmoothingLength", lu, "pc")
+    if "potential" in wanted and layout.has_potential:
+        fields["potential"] = ("Potential", vu**2, "km**2/s**2")
+    return fields
 
 
 def _star_data(path, files, layout, units, dialect):
@@ -279,19 +297,9 @@ def read_snapshot(
     time_myr = read_time_myr(path, dialect, time_dataset)
     header = read_header(files[0], dialect)
     units = dialect.units.from_header(header, path=files[0])
-    lu, mu, vu = units.length_pc, units.mass_msun, units.velocity_kms
+    mu = units.mass_msun
     # (field, code unit, D-CAF unit)
-    fields = {
-        "position": ("Coordinates", lu, "pc"),
-        "mass": ("Masses", mu, "Msun"),
-        "density": ("Density", units.density_msun_pc3, "Msun/pc**3"),
-    }
-    if "velocity" in wanted:
-        fields["velocity"] = ("Velocities", vu, "km/s")
-    if "smoothing_length" in wanted and layout.has_smoothing_length:
-        fields["smoothing_length"] = ("SmoothingLength", lu, "pc")
-    if "potential" in wanted and layout.has_potential:
-        fields["potential"] = ("Potential", vu**2, "km**2/s**2")
+    fields = gas_field_columns(layout, units, wanted)
     yt_center = None
     if engine == "yt":
         ds, _ = load_yt(path, dialect, index_dir=index_dir)

@@ -32,7 +32,7 @@ files with h5py (``engine="h5py"``, the default) or through yt's gizmo frontend
 """
 
 from ..snapshot import SnapshotError
-from . import DEFAULT_ENGINE, ENGINES, gadget, gadget_layout, gadget_read
+from . import DEFAULT_ENGINE, ENGINES, gadget, gadget_chunks, gadget_layout, gadget_read
 from .gadget_read import OPTIONAL_GAS_FIELDS
 from .gadget_units import CodeUnits, UnitsFallbackWarning
 from .yt_support import cache_dir
@@ -56,6 +56,7 @@ __all__ = [
     "load_yt",
     "read_header",
     "read_n_stars",
+    "read_gas_chunks",
     "read_snapshot",
     "read_stars",
     "read_summary",
@@ -239,6 +240,18 @@ def read_stars(path, *, center=None, engine=DEFAULT_ENGINE, **_options):
     return gadget_read.read_stars(
         path, DIALECT, center=center, engine=engine, time_dataset=TIME_DATASET
     )
+
+
+def read_gas_chunks(path, *, rows, gas_fields=None, engine=DEFAULT_ENGINE, **_options):
+    """The gas of a snapshot in chunks of at most ``rows`` rows, read on iteration.
+
+    The arrays of :func:`read_snapshot` (h5py engine) a chunk at a time, for snapshots
+    too large to hold whole: :class:`dcaf_extract.formats.gadget_chunks.GasChunks`.
+    None for ``engine="yt"`` (yt reads a snapshot whole).
+    """
+    if engine != "h5py":
+        return None
+    return gadget_chunks.gas_chunks(path, DIALECT, gas_fields=gas_fields, rows=rows)
 
 
 def read_snapshot(path, *, center=None, index_dir=None, engine=DEFAULT_ENGINE, gas_fields=None):

@@ -47,6 +47,7 @@ from dcaf_extract.fits.births import DEFAULT_DISPERSION_METHOD, DEFAULT_STARS_PE
 from dcaf_extract.fits.gasfit import DEFAULT_ONSET_RESIDUAL
 from dcaf_extract.fits.quality import FitQualityWarning
 from dcaf_extract.models.gasmodel import DEFAULT_F_CAL
+from dcaf_extract.pipeline.memory import auto_memory_bound, parse_memory
 from dcaf_extract.pipeline.passes import CACHE_DIR, DEFAULT_SPILL_LIMIT, drop_spills, run_passes
 from dcaf_extract.pipeline.series_fits import fit_series
 from dcaf_extract.pipeline.table_assembly import gas_table_extra, preload_writers, write_tables
@@ -244,6 +245,7 @@ def run_extraction(
     extra_meta=None,
     spill_limit=DEFAULT_SPILL_LIMIT,
     cluster=None,
+    max_memory="auto",
 ):
     """Extract the tables of docs/method.md section 1.6 from a snapshot series into ``outdir``.
 
@@ -275,11 +277,19 @@ def run_extraction(
         :func:`dcaf_extract.common.clusters.start_cluster` (``cluster`` "local", "slurm"
         or "pbs", ``scheduler``, ``workers``, ``queue``, ...) and ``retries`` (extra
         attempts of a failing task, default 1). The same results as a serial run.
+    max_memory : "auto", int, str or None
+        Bytes one worker may use on one snapshot (an int, or text such as "4GiB"): a
+        snapshot whose whole read would need more is read and analysed in chunks where
+        its format can (docs/method.md section 1.11). "auto": half the memory available
+        on this machine over the workers (on a cluster: the ``memory`` of its jobs over
+        their cores, where given); None: every snapshot read whole. The same results
+        to rounding.
 
     Returns
     -------
     ExtractionResult
     """
+    bound = _memory_bound(max_memory, workers, cluster)
     with single_thread_blas():
         pool = _pool(workers, cluster)
         try:
@@ -291,10 +301,23 @@ def run_extraction(
                 extra_meta=extra_meta,
                 spill_limit=spill_limit,
                 pool=pool,
+                max_memory=bound,
             )
         finally:
             if pool is not None:
                 pool.shutdown()
+
+
+def _memory_bound(max_memory, workers, cluster):
+    """``max_memory`` as bytes per worker (None: no bound)."""
+    if max_memory is None:
+        return None
+    if isinstance(max_memory, str) and max_memory == "auto":
+        if cluster and cluster.get("memory"):
+            cores = int(cluster.get("cores") or 1)
+            return parse_memory(cluster["memory"]) // max(1, cores)
+        return auto_memory_bound(workers)
+    return parse_memory(max_memory)
 
 
 def _pool(workers, cluster):
@@ -322,7 +345,9 @@ def _series_name(series):
     return str(directory)
 
 
-def _run_extraction(series, outdir, *, options, progress, extra_meta, spill_limit, pool):
+def _run_extraction(
+    series, outdir, *, options, progress, extra_meta, spill_limit, pool, max_memory=None
+):
     """:func:`run_extraction` with its worker pool (None for a serial run).
 
     With a pool, the calling process does its own serial work while the workers run a
@@ -341,6 +366,7 @@ def _run_extraction(series, outdir, *, options, progress, extra_meta, spill_limi
         pool=pool,
         progress=progress,
         spill_limit=spill_limit,
+        max_memory=max_memory,
         while_gas_pass=preload_writers,
     )
     try:

@@ -173,6 +173,7 @@ def run_passes(
     progress=False,
     spill_limit=DEFAULT_SPILL_LIMIT,
     while_gas_pass=None,
+    max_memory=None,
 ):
     """The region, onset and gas passes over ``series`` (see the module docstring).
 
@@ -191,6 +192,10 @@ def run_passes(
         Largest spill of one snapshot's gas arrays, bytes.
     while_gas_pass : callable, optional
         Called without arguments in this process while the workers run the gas pass.
+    max_memory : int or None
+        Bytes one worker may use on a snapshot: a larger one is read in chunks where its
+        format can (:mod:`dcaf_extract.pipeline.memory`); None reads every snapshot whole.
+        Does not change the results beyond rounding.
 
     Returns
     -------
@@ -214,7 +219,13 @@ def run_passes(
     star_jobs = None
     if options.region_radius is None:
         star_keys, star_jobs = _start_region_pass(
-            series, cache_dir, options, spill_keys, spill_limit, pool=pool, progress=progress
+            series,
+            cache_dir,
+            options,
+            spill_keys,
+            (spill_limit, max_memory),
+            pool=pool,
+            progress=progress,
         )
     onset_key = snapshot_key(series, i0, "onset", _onset_context(options))
     # pass 2: onset (from the cache, the region pass's spill, or one read kept in memory
@@ -222,7 +233,7 @@ def run_passes(
     onset = snap0 = None
     if star_jobs is not None and pool is not None and not _spills(series, center_of):
         onset, snap0, nread = _onset_pass(
-            series, i0, cache_dir, onset_key, None, options, center_of
+            series, i0, cache_dir, onset_key, None, options, center_of, max_memory
         )
         reads += nread
     if star_jobs is not None:
@@ -245,6 +256,7 @@ def run_passes(
             spill_keys[i0],
             options,
             _centre_rule(center_of, found, i0),
+            max_memory,
         )
         reads += nread
 
@@ -258,6 +270,8 @@ def run_passes(
         for i in range(n)
     ]
     spills = [None if star_keys[i] is None else (spill_keys[i], star_keys[i]) for i in range(n)]
+    # the memory bound is not an input of the results (it is not in the keys)
+    context, context0 = ({**c, "max_memory": max_memory} for c in (context, context0))
     rules = [_centre_rule(center_of, found, i) for i in range(n)]
     # the onset snapshot here (from memory when it was just read) while the workers run
     # the others
@@ -311,7 +325,7 @@ def run_passes(
     )
 
 
-def _start_region_pass(series, cache_dir, options, spill_keys, spill_limit, *, pool, progress):
+def _start_region_pass(series, cache_dir, options, spill_keys, limits, *, pool, progress):
     """Submit the region pass; returns its cache keys and the started
     :class:`dcaf_extract.pipeline.workers.Pass`."""
     ctx = {"center": options.center_context(), "fraction": options.region_fraction}
@@ -325,7 +339,7 @@ def _start_region_pass(series, cache_dir, options, spill_keys, spill_limit, *, p
             star_keys[i],
             center_of,
             options.region_fraction,
-            (spill_keys[i], options.cell_mass, spill_limit, options.center == "auto"),
+            (spill_keys[i], options.cell_mass, limits[0], options.center == "auto", limits[1]),
         )
         for i in range(len(series))
     ]

@@ -16,6 +16,8 @@ run in the worker processes.
 
 import numpy as np
 
+from dcaf_extract import formats
+from dcaf_extract.analysis.gas_sweep import sweep_center, sweep_gas, sweep_onset
 from dcaf_extract.analysis.per_snapshot import (
     analyse_gas_arrays,
     gas_arrays,
@@ -24,6 +26,7 @@ from dcaf_extract.analysis.per_snapshot import (
     star_records,
 )
 from dcaf_extract.pipeline.cache import load_result, save_result
+from dcaf_extract.pipeline.memory import chunked_gas
 from dcaf_extract.snapshot.validation import check_snapshot, dataset_names, naming
 
 __all__ = []
@@ -51,6 +54,27 @@ def _read_gas(series, i, cell_mass):
     return reader(i, gas_fields=gas_fields_needed(cell_mass, getattr(series, "code", None)))
 
 
+def _spread(series, cell_mass):
+    """Whether gas masses are spread over cells (``per_snapshot.cell_sizes``) for a
+    series read in chunks (decided by its format's gas elements)."""
+    cells = formats.gas_elements(getattr(series, "code", None)) == "cells"
+    return cell_mass == "spread" or (cell_mass == "auto" and cells)
+
+
+def _chunk_center(chunks, stars_snapshot, rule):
+    """The centre rule ``rule`` (``analysis_center`` with its keywords) on a snapshot
+    read in chunks: the shrinking sphere swept over the chunks for "auto", else the
+    rule on the stars-only read (the domain centre or a point)."""
+    kw = rule.keywords
+    if isinstance(kw.get("center"), str) and kw["center"] == "auto":
+        shrink = {k: kw[k] for k in ("shrink", "stop_fraction") if k in kw}
+        try:
+            return sweep_center(chunks, n=chunks.n, **shrink)
+        except ValueError as err:
+            raise ValueError(f"{chunks.path}: {err}") from None
+    return rule(stars_snapshot)
+
+
 def _read_stars(series, i, center, cell_mass):
     """Snapshot ``i`` for the region pass, and whether all the gas the gas pass needs
     was read (then it is spilled): the stars only where the series offers that read;
@@ -76,7 +100,20 @@ def _stars_task(series, i, cache_dir, key, center, region_fraction, spill):
     cached = load_result(cache_dir, key)
     if cached is not None:
         return cached, 0
-    spill_key, cell_mass, limit, center_moves = spill
+    spill_key, cell_mass, limit, center_moves, bound = spill
+    auto = center.keywords["center"] == "auto"
+    chunks = chunked_gas(series, i, (), bound) if auto else None
+    if chunks is not None:
+        snap = series.read_stars(i)
+        check_snapshot(snap)
+        with naming(series.paths[i], dataset_names(snap, _GAS_DATASETS)):
+            c = _chunk_center(chunks, snap, center)
+        with naming(series.paths[i], dataset_names(snap, _STAR_DATASETS)):
+            res = star_records(snap, c, region_fraction=region_fraction)
+        res["center"] = c
+        res["domain_center"] = np.asarray(snap.center, dtype=float)
+        save_result(cache_dir, key, res)
+        return res, 1
     snap, full = _read_stars(series, i, center, cell_mass)
     check_snapshot(snap)
     gas_datasets = dataset_names(snap, _GAS_DATASETS)
@@ -108,6 +145,29 @@ def _gas_task(series, i, cache_dir, key, center, context, snapshot=None, spill=N
     datasets = "gas"
     if arrays is not None and "datasets" in arrays:
         datasets = str(arrays.pop("datasets"))
+    ctx = {k: v for k, v in context.items() if k not in _NOT_ANALYSIS}
+    chunks = None
+    if snapshot is None and (arrays is None or stars is None):
+        fields = gas_fields_needed(context["cell_mass"], getattr(series, "code", None))
+        chunks = chunked_gas(series, i, fields, context.get("max_memory"))
+    if chunks is not None:
+        snap = series.read_stars(i)
+        check_snapshot(snap)
+        with naming(series.paths[i], dataset_names(snap, _GAS_DATASETS)):
+            c = _chunk_center(chunks, snap, center)
+            res = sweep_gas(
+                chunks,
+                c,
+                time=snap.time,
+                spread=_spread(series, context["cell_mass"]),
+                center_moves=context["center_moves"],
+                **ctx,
+            )
+            res = _prefixed(res, "gas_")
+            stars = star_records(snap, c)
+        stars["center"] = c
+        stars["domain_center"] = np.asarray(snap.center, dtype=float)
+        return _save_gas(cache_dir, key, res, stars), 1
     if arrays is None or stars is None:
         snap = snapshot
         if snap is None:
@@ -124,15 +184,23 @@ def _gas_task(series, i, cache_dir, key, center, context, snapshot=None, spill=N
         stars["domain_center"] = np.asarray(snap.center, dtype=float)
         # the positions (24 bytes an element) are not needed past the radii
         del snap, snapshot
-    ctx = {k: v for k, v in context.items() if k not in ("cell_mass", "center_moves")}
     with naming(series.paths[i], datasets):
         res = _prefixed(analyse_gas_arrays(arrays, **ctx), "gas_")
+    return _save_gas(cache_dir, key, res, stars), nread
+
+
+#: gas-task context entries that are not inputs of the analysis itself
+_NOT_ANALYSIS = ("cell_mass", "center_moves", "max_memory")
+
+
+def _save_gas(cache_dir, key, res, stars):
+    """The gas task's result: the gas analysis ``res`` and the star records, cached."""
     own = ("center", "domain_center", "r_region")
     res.update(_prefixed({k: v for k, v in stars.items() if k not in own}, "star_"))
     res["center"] = np.asarray(stars["center"], dtype=float)
     res["domain_center"] = np.asarray(stars["domain_center"], dtype=float)
     save_result(cache_dir, key, res)
-    return res, nread
+    return res
 
 
 def _spills(series, center_of):
@@ -144,8 +212,9 @@ def _spills(series, center_of):
     return center_of.keywords["center"] == "auto" and getattr(series, "read", None) is None
 
 
-def _onset_pass(series, i0, cache_dir, key, spill_key, options, center_of):
-    """The onset (cached, from the spilled gas arrays, or by reading snapshot i0).
+def _onset_pass(series, i0, cache_dir, key, spill_key, options, center_of, bound=None):
+    """The onset (cached, from the spilled gas arrays, or by reading snapshot i0, in
+    chunks where it is larger than ``bound`` bytes).
 
     Returns (onset, the snapshot if it was read (for its gas task), reads).
     """
@@ -154,6 +223,20 @@ def _onset_pass(series, i0, cache_dir, key, spill_key, options, center_of):
         return onset, None, 0
     snap0 = None
     arrays0 = None if spill_key is None else load_result(cache_dir, spill_key)
+    chunks = None
+    if arrays0 is None:
+        fields = gas_fields_needed(options.cell_mass, getattr(series, "code", None))
+        chunks = chunked_gas(series, i0, fields, bound, onset=True)
+    if chunks is not None:
+        stars0 = series.read_stars(i0)
+        check_snapshot(stars0)
+        with naming(series.paths[i0], "gas (onset snapshot)"):
+            c = _chunk_center(chunks, stars0, center_of)
+            onset = sweep_onset(
+                chunks, c, options, series.paths[i0], spread=_spread(series, options.cell_mass)
+            )
+        save_result(cache_dir, key, onset)
+        return onset, None, 1
     if arrays0 is None:
         snap0 = _read_gas(series, i0, options.cell_mass)
         arrays0 = gas_arrays(

@@ -232,6 +232,24 @@ class SnapshotSeries:
         self._n_stars[i] = snap.stars.n
         return snap
 
+    def gas_chunks(self, i, *, rows, gas_fields=None):
+        """The gas of snapshot ``i`` in chunks of at most ``rows`` rows, or None.
+
+        Uses the format's ``read_gas_chunks(path, *, rows, gas_fields, **options)``
+        (STARFORGE with the h5py engine); None where the format reads a snapshot whole.
+        Iterating the result yields ``(first row, GasData)`` and reads the files again.
+        """
+        n = len(self.paths)
+        if not -n <= i < n:
+            raise IndexError(f"snapshot index {i} out of range for {n} snapshots")
+        reader = getattr(self.module, "read_gas_chunks", None)
+        if reader is None:
+            return None
+        options = self.options_for(i % n)
+        if gas_fields is not None:
+            options["gas_fields"] = tuple(gas_fields)
+        return _call(reader, self.paths[i % n], rows=rows, **options)
+
     def read_stars(self, i):
         """Read only the stars, time and centre of snapshot ``i`` (the gas is left empty).
 

@@ -89,6 +89,16 @@ def add_parser(subparsers, name, help_text):
         help="worker processes over snapshots, here (with --cluster local: the Dask "
         "LocalCluster's) (default: 1, serial)",
     )
+    p.add_argument(
+        "--max-memory",
+        type=_memory,
+        default="auto",
+        metavar="BYTES",
+        help="memory one worker may use on one snapshot (e.g. 4GiB, 512M): a larger "
+        "snapshot is read and analysed in chunks where its format can (STARFORGE with "
+        "h5py), with the same results to rounding; 'none': read every snapshot whole "
+        "(default: auto, half the available memory over the workers)",
+    )
     add_cluster_arguments(p, what="snapshot task")
     _add_bootstrap_arguments(p)
     add_progress_argument(p)
@@ -97,6 +107,20 @@ def add_parser(subparsers, name, help_text):
 
 
 _non_negative_int = number(int, minimum=0)
+
+
+def _memory(text):
+    """``--max-memory``: "auto", "none" or an amount of memory (bytes)."""
+    import argparse
+
+    from dcaf_extract.pipeline.memory import parse_memory
+
+    if text.strip().lower() in ("auto", "none"):
+        return text.strip().lower()
+    try:
+        return parse_memory(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err).removeprefix("--max-memory ")) from None
 
 
 def _add_bootstrap_arguments(p):
@@ -200,6 +224,7 @@ def main(args):
             workers=args.workers,
             cluster=cluster,
             progress=progress,
+            max_memory=None if args.max_memory == "none" else args.max_memory,
             extra_meta={
                 "directory": str(series.directory.resolve()),
                 "command": "dcaf-extract run",

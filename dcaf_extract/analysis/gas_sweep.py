@@ -1,0 +1,472 @@
+"""The per-snapshot gas work on a snapshot read in bounded chunks (docs/method.md
+section 1.11): the results of :func:`dcaf_extract.analysis.per_snapshot.gas_arrays`
+with :func:`~dcaf_extract.analysis.per_snapshot.analyse_gas_arrays`, of
+:func:`~dcaf_extract.analysis.per_snapshot.onset_from_arrays` and of the
+shrinking-sphere centre, to rounding, from chunks of the gas rather than its whole
+arrays.
+
+``chunks`` is any re-iterable of ``(first row, GasData)`` (for example
+:class:`dcaf_extract.formats.gadget_chunks.GasChunks`); every sweep reads it again.
+
+- :func:`sweep_center`: one sweep; the tracers of
+  :func:`dcaf_extract.analysis.region.tracers` kept as they come (the total mass that
+  fixes their probability is known only at the end, so each chunk keeps a superset
+  that later chunks thin).
+- :func:`sweep_gas`: two sweeps. The first sums everything that is a sum over elements
+  (enclosed and shell masses, the bootstrap's bin statistics, shell means, the flow
+  through the retention spheres split as sum m (x.v)/r minus V . sum m x / r so that
+  the spheres' velocity V may come later) and keeps the shell index, density and
+  potential of the elements inside the shells (17 bytes an element) for the
+  percentiles; the second, once the per-snapshot Plummer radius is fitted, adds the
+  shell means of the unit Plummer potential and finds the median radius (for V) among
+  the elements of the one bin of a histogram of radii that holds it.
+- :func:`sweep_onset`: one sweep keeping each element's radius, mass and density (and
+  cell size), then the whole-array onset.
+
+Memory: the chunks' arrays and their temporaries, plus the kept columns above;
+nothing else grows with the snapshot. Units: pc, Msun, km/s, (km/s)^2, Myr.
+"""
+
+import functools
+
+import numpy as np
+
+from dcaf_extract.analysis.per_snapshot import (
+    DEFAULT_FLOW_SHELL_WIDTH,
+    _unit_plummer_potential,
+    inflow_from_sums,
+    inflow_shell_edges,
+    onset_from_arrays,
+)
+from dcaf_extract.analysis.radial_bins import Locator, RadialBins, spread_enclosed
+from dcaf_extract.analysis.region import (
+    DEFAULT_SHRINK_FACTOR,
+    DEFAULT_SHRINK_STOP,
+    SHRINK_SAMPLE,
+    TRACER_BLOCK,
+    _hash_into,
+    shrink_tracers,
+)
+from dcaf_extract.analysis.retention import radii_about
+from dcaf_extract.analysis.shells import PERCENTILES, shell_volumes
+from dcaf_extract.bootstrap.resampling import N_SECTORS, octant_index
+from dcaf_extract.constants import G_PC_KMS2_PER_MSUN
+from dcaf_extract.fits.gasfit import fit_retention_snapshot
+
+__all__ = [
+    "KEPT_BYTES_PER_ELEMENT",
+    "ONSET_BYTES_PER_ELEMENT",
+    "sweep_center",
+    "sweep_gas",
+    "sweep_onset",
+]
+
+#: Bytes :func:`sweep_gas` keeps per element inside the shells (shell index, density
+#: and potential in float64) for the shells' percentiles.
+KEPT_BYTES_PER_ELEMENT = 17
+#: Bytes per element :func:`sweep_onset` keeps and sorts (radius, mass, density, cell
+#: size, and the sort's index and sorted copies).
+ONSET_BYTES_PER_ELEMENT = 72
+
+#: The radius histogram that finds the median radius: r's float64 bits shifted right
+#: by this many (1 + 11 exponent + 6 mantissa bits: 2^18 bins 1.6% wide).
+_KEY_SHIFT = np.uint64(46)
+_N_KEYS = 1 << 18
+
+
+def _cells(gas, spread):
+    """The cells' sizes (pc) when masses are spread, as ``per_snapshot.cell_sizes``."""
+    if not spread:
+        return None
+    if gas.smoothing_length is not None:
+        return np.asarray(gas.smoothing_length, dtype=float)
+    return np.cbrt(np.asarray(gas.mass, dtype=float) / np.asarray(gas.density, dtype=float))
+
+
+def sweep_center(
+    chunks,
+    *,
+    n,
+    shrink=DEFAULT_SHRINK_FACTOR,
+    stop_fraction=DEFAULT_SHRINK_STOP,
+    sample=SHRINK_SAMPLE,
+):
+    """The shrinking-sphere centre (3,) pc of the gas in ``chunks`` (``n`` elements):
+    :func:`dcaf_extract.analysis.region.shrinking_sphere_center`, to rounding.
+
+    Element i is kept when its hash u_i < p_i = min(1, sample m_i / M); with M unknown
+    until the end, a chunk keeps the elements below the bound of the mass seen so far
+    (a larger p), and the final M thins them to the same tracers.
+    """
+    if not (0 < shrink < 1 and 0 < stop_fraction < 1):
+        raise ValueError(
+            f"shrink and stop_fraction must lie in (0, 1), got {shrink}, {stop_fraction}"
+        )
+    xs, ms, us = [], [], []
+    seen = 0.0
+    s, t = np.empty(TRACER_BLOCK), np.empty(TRACER_BLOCK)
+    for _, gas in chunks:
+        x = np.asarray(gas.position, dtype=float)
+        m = np.asarray(gas.mass, dtype=float)
+        seen += float(np.sum(m))
+        if n <= sample:  # every element is a tracer
+            xs.append(x)
+            ms.append(m)
+            continue
+        if not seen > 0:
+            continue
+        scale = sample / seen
+        for lo in range(0, len(m), TRACER_BLOCK):
+            xb = x[lo : lo + TRACER_BLOCK]
+            k = len(xb)
+            u = _hash_into(xb, s[:k], t[:k]) * 2.0**-53
+            keep = np.flatnonzero(u < np.minimum(1.0, m[lo : lo + k] * scale))
+            xs.append(xb[keep])
+            ms.append(m[lo + keep])
+            us.append(u[keep])
+        # thin what earlier chunks kept to the bound of the mass seen so far
+        if len(xs) > 64:
+            xs, ms, us = _thin(xs, ms, us, scale)
+    if not seen > 0:
+        raise ValueError("the shrinking-sphere centre needs gas with positive mass")
+    x = np.concatenate(xs) if xs else np.zeros((0, 3))
+    m = np.concatenate(ms) if ms else np.zeros(0)
+    if n > sample:
+        u = np.concatenate(us)
+        p = np.minimum(1.0, m * (sample / seen))
+        keep = u < p
+        x, m = x[keep], m[keep] / p[keep]
+    return shrink_tracers(x, m, shrink=shrink, stop_fraction=stop_fraction)
+
+
+def _thin(xs, ms, us, scale):
+    x, m, u = np.concatenate(xs), np.concatenate(ms), np.concatenate(us)
+    keep = u < np.minimum(1.0, m * scale)
+    return [x[keep]], [m[keep]], [u[keep]]
+
+
+class _Sums:
+    """Per-interval sums of one snapshot's elements over the boundaries of
+    :class:`RadialBins` (edges and points), accumulated chunk by chunk."""
+
+    def __init__(self, edges, points, flow_radii, width, region_curve, spread):
+        self.edges, self.points = edges, points
+        self.layout = RadialBins(np.zeros(0), edges, points)  # the boundaries, no elements
+        nb = self.layout.n_bins
+        z = functools.partial(np.zeros, nb)
+        self.count = np.zeros(nb, dtype=np.int64)
+        self.m, self.m2, self.m2r2, self.mr2, self.mpot = z(), z(), z(), z(), z()
+        self.sector = np.zeros(nb * N_SECTORS)
+        self.total = 0.0
+        self.spread = spread
+        self.spread_at = np.concatenate((points, edges))
+        self.spread_sum = np.zeros(len(self.spread_at)) if spread else None
+        self.region_curve = region_curve
+        self.curve = None if region_curve is None else np.zeros(len(region_curve))
+        # the flow through the retention spheres: sum m (x.v)/r and sum m x/r between the
+        # shells' edges (inflow_from_sums); the spheres' velocity is taken off at the end
+        self.flow_radii, self.width = flow_radii, width
+        self.flow_edges = inflow_shell_edges(flow_radii, width)
+        self.flow_locate = Locator(self.flow_edges)
+        self.flow_a = np.zeros(len(self.flow_edges) + 1)
+        self.flow_b = np.zeros((len(self.flow_edges) + 1, 3))
+        self.has_velocity = None
+        # the histogram of radii, with sum m and sum m v per bin, for the median radius
+        self.key_count = np.zeros(_N_KEYS, dtype=np.int64)
+        self.key_m = np.zeros(_N_KEYS)
+        self.key_mv = np.zeros((_N_KEYS, 3))
+        self.has_potential = None
+        # kept for the percentiles: shell, density, potential of the elements in shells
+        self.kept_shell, self.kept_density, self.kept_potential = [], [], []
+        lo, last = self.layout._shell_starts
+        shell_of = np.full(nb, -1, dtype=np.int16)
+        bounds = np.append(lo, last)
+        for k in range(len(edges) - 1):
+            shell_of[bounds[k] : bounds[k + 1]] = k
+        self.shell_of = shell_of
+
+    def add(self, gas, center, center_moves):
+        r = radii_about(gas.position, center)
+        m = np.asarray(gas.mass, dtype=float)
+        bins = RadialBins(r, self.edges, self.points)
+        self.count += bins.bin_count
+        self.m += bins.bin_sum(m)
+        self.m2 += bins.bin_sum(m, m)
+        self.m2r2 += bins.bin_sum(m, m, of_r=np.square)
+        self.mr2 += bins.bin_sum(m, r, r)
+        self.total += float(np.sum(m))
+        octant = octant_index(gas.position, center)
+        for sl in bins._blocks():
+            key = bins.index[sl].astype(np.int64) * N_SECTORS + octant[sl]
+            self.sector += np.bincount(key, weights=m[sl], minlength=len(self.sector))
+        pot = gas.potential
+        self.has_potential = pot is not None if self.has_potential is None else self.has_potential
+        if pot is not None:
+            self.mpot += bins.bin_sum(m, pot)
+        h = _cells(gas, self.spread)
+        if h is not None:
+            self.spread_sum += spread_enclosed(r, m, h, self.spread_at)
+        if self.curve is not None:
+            if h is None:
+                curve_bins = RadialBins(r, np.array([0.0, np.inf]), self.region_curve)
+                self.curve += curve_bins.enclosed(curve_bins.bin_sum(m))
+            else:
+                self.curve += spread_enclosed(r, m, h, self.region_curve)
+        shell = self.shell_of[bins.index]
+        inside = np.flatnonzero(shell >= 0)
+        self.kept_shell.append(shell[inside])
+        self.kept_density.append(np.asarray(gas.density, dtype=float)[inside])
+        if pot is not None:
+            self.kept_potential.append(np.asarray(pot, dtype=float)[inside])
+        v = gas.velocity
+        self.has_velocity = v is not None if self.has_velocity is None else self.has_velocity
+        if v is not None and len(m):
+            v = np.asarray(v, dtype=float)
+            x = np.asarray(gas.position, dtype=float) - np.asarray(center, dtype=float)
+            inv = np.divide(1.0, r, out=np.zeros_like(r), where=r > 0)
+            w = m * inv
+            j = self.flow_locate(r, side="right")
+            n_flow = len(self.flow_a)
+            self.flow_a += np.bincount(
+                j, weights=w * np.einsum("ij,ij->i", x, v), minlength=n_flow
+            )
+            for a in range(3):
+                self.flow_b[:, a] += np.bincount(j, weights=w * x[:, a], minlength=n_flow)
+            if center_moves:
+                key = (r.view(np.uint64) >> _KEY_SHIFT).astype(np.intp)
+                self.key_count += np.bincount(key, minlength=_N_KEYS)
+                self.key_m += np.bincount(key, weights=m, minlength=_N_KEYS)
+                for a in range(3):
+                    self.key_mv[:, a] += np.bincount(key, weights=m * v[:, a], minlength=_N_KEYS)
+
+
+def _median_bins(key_count):
+    """The histogram bins holding the median radius's one or two middle elements
+    (numpy's median: the mean of the two middle ones for an even count), as
+    (first bin, last bin, rank of the first middle element below the first bin)."""
+    n = int(key_count.sum())
+    lo_rank, hi_rank = (n - 1) // 2, n // 2
+    cum = np.cumsum(key_count)
+    b_lo = int(np.searchsorted(cum, lo_rank, side="right"))
+    b_hi = int(np.searchsorted(cum, hi_rank, side="right"))
+    below = int(cum[b_lo - 1]) if b_lo else 0
+    return b_lo, b_hi, lo_rank - below, hi_rank - below
+
+
+def _sphere_velocity(chunks, center, sums):
+    """:func:`dcaf_extract.analysis.per_snapshot.sphere_velocity` from the histogram of
+    the first sweep and the elements of the median's bins, read again."""
+    b_lo, b_hi, k_lo, k_hi = _median_bins(sums.key_count)
+    rs, ms, vs = [], [], []
+    for _, gas in chunks:
+        r = radii_about(gas.position, center)
+        key = (r.view(np.uint64) >> _KEY_SHIFT).astype(np.intp)
+        pick = np.flatnonzero((key >= b_lo) & (key <= b_hi))
+        rs.append(r[pick])
+        ms.append(np.asarray(gas.mass, dtype=float)[pick])
+        vs.append(np.asarray(gas.velocity, dtype=float)[pick])
+    r, m, v = np.concatenate(rs), np.concatenate(ms), np.concatenate(vs)
+    rsorted = np.sort(r)
+    if k_lo == k_hi:
+        median = rsorted[k_lo]
+    else:  # np.median of an even count: the mean of the two middle elements
+        median = np.mean(rsorted[[k_lo, k_hi]])
+    w = np.where(r <= median, m, 0.0)
+    msum = float(sums.key_m[:b_lo].sum()) + float(w.sum())
+    mv = sums.key_mv[:b_lo].sum(axis=0) + w @ v
+    return mv / msum
+
+
+def _percentiles(shell, values, n_shells, percentiles=PERCENTILES):
+    """Per-shell percentiles (%) of ``values`` as
+    :meth:`dcaf_extract.analysis.radial_bins.RadialBins.shell_percentiles`."""
+    q = np.asarray(percentiles, dtype=float) / 100.0
+    order = np.argsort(shell, kind="stable")
+    bounds = np.concatenate(([0], np.cumsum(np.bincount(shell, minlength=n_shells))))
+    out = np.full((len(q), n_shells), np.nan)
+    for k in range(n_shells):
+        lo, hi = bounds[k], bounds[k + 1]
+        if hi == lo:
+            continue
+        block = np.take(values, order[lo:hi])
+        block.sort()
+        pos = q * (len(block) - 1)
+        below = np.floor(pos).astype(np.int64)
+        above = np.minimum(below + 1, len(block) - 1)
+        out[:, k] = block[below] + (block[above] - block[below]) * (pos - below)
+    return out
+
+
+def sweep_gas(
+    chunks,
+    center,
+    *,
+    time,
+    radii,
+    r_cal,
+    edges,
+    spread=False,
+    center_moves=True,
+    r_pl0=None,
+    enclosed_t0=None,
+    total_radius=None,
+    region_curve=None,
+    flow_shell_width=DEFAULT_FLOW_SHELL_WIDTH,
+    G=G_PC_KMS2_PER_MSUN,
+):
+    """The per-snapshot gas work on the gas in ``chunks`` (two sweeps).
+
+    The dict of :func:`dcaf_extract.analysis.per_snapshot.analyse_gas_arrays` applied to
+    :func:`~dcaf_extract.analysis.per_snapshot.gas_arrays` of the whole snapshot, to
+    rounding; the parameters are theirs (``time``: the snapshot's, Myr; ``spread``:
+    masses spread over cells, as ``cell_sizes`` decides).
+    """
+    radii = np.asarray(radii, dtype=float)
+    edges = np.asarray(edges, dtype=float)
+    total = np.inf if total_radius is None else total_radius
+    points = np.append(radii, [r_cal, edges[-1], total])
+    m = len(radii)
+    sums = _Sums(edges, points, points[: m + 1], flow_shell_width, region_curve, spread)
+    for _, gas in chunks:
+        sums.add(gas, center, center_moves)
+    lay = sums.layout
+    if spread:
+        enclosed = sums.spread_sum[: len(points)]
+    else:
+        enclosed = lay.enclosed(sums.m)
+    out = {
+        "time": np.float64(time),
+        "enclosed": enclosed[:m],
+        "enclosed_cal": np.float64(enclosed[m]),
+        "gas_mass_region": np.float64(enclosed[m + 1]),
+        "gas_mass_total": np.float64(sums.total),
+        **_bin_statistics(sums, enclosed if spread else None),
+    }
+    # the fit, then the second sweep: the unit Plummer potential and the median radius
+    r_pl = None
+    if r_pl0 is not None and enclosed_t0 is not None:
+        f_ret = out["enclosed"] / enclosed_t0
+        if np.any(f_ret > 0):
+            r_pl, s = fit_retention_snapshot(radii, f_ret, r_pl0, enclosed_t0=enclosed_t0)
+            out["R_pl"], out["S"] = np.float64(r_pl), np.float64(s)
+        else:
+            out["R_pl"], out["S"] = np.float64(np.nan), np.float64(0.0)
+            out["unit_potential_mean"] = np.full(len(edges) - 1, np.nan)
+    velocity = np.zeros(3)
+    if sums.has_velocity and center_moves and sums.key_count.sum():
+        velocity = _sphere_velocity(chunks, center, sums)
+    if sums.has_velocity:
+        between = sums.flow_a - sums.flow_b @ velocity
+        out["inflow_rate"] = inflow_from_sums(
+            between, sums.flow_edges, points[: m + 1], flow_shell_width
+        )
+    else:
+        out["inflow_rate"] = np.full(m + 1, np.nan)
+    if region_curve is not None:
+        out["region_curve_radii"] = np.asarray(region_curve, dtype=float)
+        out["region_curve_mass"] = sums.curve
+    out["has_potential"] = np.bool_(bool(sums.has_potential))
+    point_shell_mass = shell_mass = lay.shells(sums.m)
+    count = lay.shells(sums.count)
+    nonempty = count > 0
+
+    def shell_mean(per_bin):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(nonempty, lay.shells(per_bin) / point_shell_mass, np.nan)
+
+    mid = np.cbrt(0.5 * (edges[:-1] ** 3 + edges[1:] ** 3))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms = np.where(
+            nonempty & (shell_mass > 0), np.sqrt(lay.shells(sums.mr2) / shell_mass), mid
+        )
+    n_shells = len(edges) - 1
+    shell = np.concatenate(sums.kept_shell) if sums.kept_shell else np.zeros(0, np.int16)
+    density = np.concatenate(sums.kept_density) if sums.kept_density else np.zeros(0)
+    sums.kept_density = []
+    dens_pct = _percentiles(shell, density, n_shells)
+    del density
+    dens = shell_mass / shell_volumes(edges)
+    if spread:
+        shell_mass = np.diff(sums.spread_sum[len(points) :])
+        dens = shell_mass / shell_volumes(edges)
+    out.update(
+        count=count,
+        shell_mass=shell_mass,
+        mean_density=dens,
+        density_percentiles=dens_pct,
+        rms_radius=rms,
+    )
+    if sums.has_potential:
+        out["potential_mean"] = shell_mean(sums.mpot)
+        potential = np.concatenate(sums.kept_potential)
+        sums.kept_potential = []
+        out["potential_percentiles"] = _percentiles(shell, potential, n_shells)
+    if r_pl is not None:
+        out["unit_potential_mean"] = _unit_potential_means(
+            chunks, center, edges, r_pl, G, point_shell_mass, nonempty
+        )
+    return out
+
+
+def _unit_potential_means(chunks, center, edges, r_pl, G, shell_mass, nonempty):
+    """Mass-weighted shell means of the unit Plummer potential (a sweep of the radii)."""
+    n_shells = len(edges) - 1
+    place = Locator(edges)
+    total = np.zeros(n_shells + 2)
+    for _, gas in chunks:
+        r = radii_about(gas.position, center)
+        k = place(r, side="right")
+        m = np.asarray(gas.mass, dtype=float)
+        total += np.bincount(
+            k, weights=m * _unit_plummer_potential(r_pl, G, r), minlength=len(total)
+        )
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(nonempty, total[1 : n_shells + 1] / shell_mass, np.nan)
+
+
+def _bin_statistics(sums, spread_enclosed_at_points):
+    """``per_snapshot._bin_statistics`` from the summed intervals."""
+    lay = sums.layout
+    points = lay.points
+    order = np.argsort(points, kind="stable")
+    msum = lay.between_points(sums.m)
+    if spread_enclosed_at_points is not None:
+        cum = np.asarray(spread_enclosed_at_points, dtype=float)[order]
+        cum = np.maximum.accumulate(np.clip(cum, 0.0, None))
+        msum = np.diff(np.concatenate(([0.0], cum, [max(float(sums.total), cum[-1])])))
+    per = sums.sector.reshape(lay.n_bins, N_SECTORS)
+    return {
+        "bin_order": order,
+        "bin_edges": points[order],
+        "bin_count": lay.between_points(sums.count).astype(np.int64),
+        "bin_mass": msum,
+        "bin_mass2": lay.between_points(sums.m2),
+        "bin_mass2_r2": lay.between_points(sums.m2r2),
+        "bin_spread": np.bool_(spread_enclosed_at_points is not None),
+        "bin_sector_mass": np.column_stack(
+            [lay.between_points(per[:, o]) for o in range(N_SECTORS)]
+        ),
+    }
+
+
+def sweep_onset(chunks, center, options, path, *, spread=False):
+    """The onset of :func:`dcaf_extract.analysis.per_snapshot.onset_from_arrays` from
+    the gas in ``chunks``: one sweep keeping each element's radius, mass, density and
+    (``spread``) cell size, sorted by radius (the onset's order statistics need them)."""
+    rs, ms, ds, hs = [], [], [], []
+    for _, gas in chunks:
+        rs.append(radii_about(gas.position, center))
+        ms.append(np.asarray(gas.mass, dtype=float))
+        ds.append(np.asarray(gas.density, dtype=float))
+        h = _cells(gas, spread)
+        if h is not None:
+            hs.append(h)
+    arrays = {"r": np.concatenate(rs)}
+    del rs
+    arrays["mass"] = np.concatenate(ms)
+    del ms
+    arrays["density"] = np.concatenate(ds)
+    del ds
+    if hs:
+        arrays["cell_size"] = np.concatenate(hs)
+    return onset_from_arrays(arrays, options, path)
