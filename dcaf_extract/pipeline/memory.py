@@ -40,6 +40,8 @@ MIN_CHUNK_ROWS = 1 << 16
 #: and the interpreter's working set beyond the imports).
 FIXED_BYTES = 64 * 2**20
 
+#: a number (a float's digits, an exponent allowed), a multiple's letter and B or iB
+_AMOUNT = re.compile(r"\s*([0-9]*\.?[0-9]+(?:[eE][0-9]+)?)\s*([kmgtKMGT]?)(i?[bB])?\s*")
 _UNITS = {"": 1, "b": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
 
 
@@ -55,7 +57,7 @@ def parse_memory(text):
     if isinstance(text, (int, float)) and not isinstance(text, bool):
         value = float(text)
     else:
-        match = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][0-9]+)?)\s*([kmgtKMGT]?)(i?[bB])?\s*", str(text))
+        match = _AMOUNT.fullmatch(str(text))
         if match is None:
             raise ValueError(
                 f"--max-memory {text!r}: not an amount of memory (e.g. 4GiB, 512M, 2e9)"
