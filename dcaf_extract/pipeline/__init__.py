@@ -8,7 +8,7 @@
   ``series_checks``: what the series shows beyond them (the gas budget, the phases,
   the mass budget, the flags); ``stars_table``: the simulation's stars measured at
   every snapshot; ``table_assembly``: the tables written all or none; ``workers``: the
-  process pool.
+  process pool; ``memory``: the memory bound, and which snapshots are read in chunks.
 
 May import every stage before it: ``models``, ``snapshot``, ``formats``, ``analysis``,
 ``cluster``, ``fits``, ``bootstrap``, ``tables``.
