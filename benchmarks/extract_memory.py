@@ -18,7 +18,10 @@ cells by default), then reads it in a fresh process per engine and reports
 ``read`` (default: the fields the extraction reads, ``gas_fields_needed``: for STARFORGE
 PartType0 Coordinates, Masses, Density, Potential) or ``extract`` (that read plus the
 per-snapshot analysis of the gas pass, ``gas_arrays`` + ``analyse_gas_arrays``, as a
-worker runs it); ``field bytes`` then count only the fields read.
+worker runs it); ``field bytes`` then count only the fields read. ``chunked:BYTES``
+(STARFORGE): the gas pass on the snapshot read in chunks that fit BYTES
+(``gas_sweep.sweep_gas`` about the domain centre, with the rows ``pipeline.memory``
+would choose; the "output" column is then the rows of one chunk).
 
 A first, untimed yt read builds yt's particle index file beside the snapshot, so that
 no measured read pays for it. ``--src DIR`` reads with the ``dcaf_extract`` package found
@@ -143,12 +146,28 @@ def child(code, path, engine, what):
     read_time_myr(path)  # header only: the unit machinery's lazy imports happen here
     base = _rss()
     t = time.perf_counter()
-    snap = read_snapshot(path, **kwargs)
-    n, out_bytes = snap.gas.n, _output_bytes(snap)
-    if what == "extract":
-        arrays = gas_arrays(snap, snap.center)
-        del snap  # as the gas pass does: the positions are not needed past the radii
-        analyse_gas_arrays(arrays, **context)
+    if what.startswith("chunked:"):  # the gas pass on chunks under the bound given
+        from dcaf_extract.analysis.gas_sweep import KEPT_BYTES_PER_ELEMENT, sweep_gas
+        from dcaf_extract.formats.starforge import read_gas_chunks, read_stars
+        from dcaf_extract.pipeline import memory
+
+        bound = memory.parse_memory(what.split(":", 1)[1])
+        stars = read_stars(path)  # the domain centre, as --center domain takes it
+        probe = read_gas_chunks(path, rows=1, gas_fields=gas_fields)
+        rows = (bound - probe.n * KEPT_BYTES_PER_ELEMENT - memory.FIXED_BYTES) // (
+            memory.CHUNK_BYTES_PER_ROW
+        )
+        rows = int(min(rows, probe.n, memory.MAX_CHUNK_ROWS))
+        chunks = read_gas_chunks(path, rows=rows, gas_fields=gas_fields)
+        sweep_gas(chunks, stars.center, time=stars.time, **context)
+        n, out_bytes = probe.n, int(rows)  # the chunk's rows in place of the output
+    else:
+        snap = read_snapshot(path, **kwargs)
+        n, out_bytes = snap.gas.n, _output_bytes(snap)
+        if what == "extract":
+            arrays = gas_arrays(snap, snap.center)
+            del snap  # as the gas pass does: the positions are not needed past the radii
+            analyse_gas_arrays(arrays, **context)
     wall = time.perf_counter() - t
     peak = _hwm()
     print(
@@ -217,8 +236,16 @@ def main():
     ap.add_argument("--n-gas", type=int, default=1_000_000, help="STARFORGE gas particles")
     ap.add_argument("--cells-per-scale", type=float, default=18.0, help="TORCH resolution")
     ap.add_argument("--engines", nargs="+", default=["yt", "h5py"])
-    ap.add_argument("--what", choices=("read-all", "read", "extract"), default="read")
+    ap.add_argument(
+        "--what",
+        default="read",
+        help="read-all, read, extract, or chunked:BYTES (the gas pass on chunks that fit "
+        "BYTES, after an unmeasured whole read that gives the centre and the count)",
+    )
     ap.add_argument("--src", action="append", default=[], help="other dcaf_extract trees")
+    ap.add_argument(
+        "--data", help="keep the snapshot in this directory (and reuse it when it is there)"
+    )
     ap.add_argument(
         "--child", nargs=4, metavar=("CODE", "PATH", "ENGINE", "WHAT"), help=argparse.SUPPRESS
     )
@@ -228,7 +255,12 @@ def main():
         return
     here = str(Path(__file__).resolve().parent.parent)
     with tempfile.TemporaryDirectory(prefix="dcaf-mem-") as tmp:
-        path = write_snapshot(args.code, Path(tmp) / "run", args.n_gas, args.cells_per_scale)
+        run = Path(args.data) if args.data else Path(tmp) / "run"
+        found = sorted(run.glob("*.hdf5")) if run.is_dir() else []
+        if found and args.code == "starforge":
+            path = found[-1]  # written by an earlier run with --data
+        else:
+            path = write_snapshot(args.code, run, args.n_gas, args.cells_per_scale)
         print(f"{args.code} snapshot {path}, measuring: {args.what}")
         print(
             "| tree | engine | elements | field bytes (MiB) | output (MiB) | peak growth (MiB) "

@@ -15,11 +15,11 @@ arrays.
 - :func:`sweep_gas`: two sweeps. The first sums everything that is a sum over elements
   (enclosed and shell masses, the bootstrap's bin statistics, shell means, the flow
   through the retention spheres split as sum m (x.v)/r minus V . sum m x / r so that
-  the spheres' velocity V may come later) and keeps the shell index, density and
-  potential of the elements inside the shells (17 bytes an element) for the
-  percentiles; the second, once the per-snapshot Plummer radius is fitted, adds the
-  shell means of the unit Plummer potential and finds the median radius (for V) among
-  the elements of the one bin of a histogram of radii that holds it.
+  the spheres' velocity V may come later, a histogram of the radii) and keeps the
+  shell index, density and potential of the elements inside the shells (16 bytes an
+  element) for the percentiles; the second, once the per-snapshot Plummer radius is
+  fitted, adds the shell means of the unit Plummer potential and finds the median
+  radius (for V) among the elements of the one histogram bin that holds it.
 - :func:`sweep_onset`: one sweep keeping each element's radius, mass and density (and
   cell size), then the whole-array onset.
 
@@ -61,9 +61,9 @@ __all__ = [
     "sweep_onset",
 ]
 
-#: Bytes :func:`sweep_gas` keeps per element inside the shells (shell index, density
-#: and potential in float64) for the shells' percentiles.
-KEPT_BYTES_PER_ELEMENT = 17
+#: Bytes :func:`sweep_gas` keeps per element inside the shells (density and potential
+#: in float64, by shell) for the shells' percentiles.
+KEPT_BYTES_PER_ELEMENT = 16
 #: Bytes per element :func:`sweep_onset` keeps and sorts (radius, mass, density, cell
 #: size, and the sort's index and sorted copies).
 ONSET_BYTES_PER_ELEMENT = 72
@@ -171,13 +171,14 @@ class _Sums:
         self.flow_a = np.zeros(len(self.flow_edges) + 1)
         self.flow_b = np.zeros((len(self.flow_edges) + 1, 3))
         self.has_velocity = None
-        # the histogram of radii, with sum m and sum m v per bin, for the median radius
+        # the histogram of radii, for the median radius
         self.key_count = np.zeros(_N_KEYS, dtype=np.int64)
-        self.key_m = np.zeros(_N_KEYS)
-        self.key_mv = np.zeros((_N_KEYS, 3))
         self.has_potential = None
-        # kept for the percentiles: shell, density, potential of the elements in shells
-        self.kept_shell, self.kept_density, self.kept_potential = [], [], []
+        # kept for the percentiles: the density and potential of the elements in each
+        # shell, chunk by chunk (one shell's are joined at a time at the end)
+        self.n_shells = len(edges) - 1
+        self.kept_density = [[] for _ in range(self.n_shells)]
+        self.kept_potential = [[] for _ in range(self.n_shells)]
         lo, last = self.layout._shell_starts
         shell_of = np.full(nb, -1, dtype=np.int16)
         bounds = np.append(lo, last)
@@ -214,10 +215,13 @@ class _Sums:
                 self.curve += spread_enclosed(r, m, h, self.region_curve)
         shell = self.shell_of[bins.index]
         inside = np.flatnonzero(shell >= 0)
-        self.kept_shell.append(shell[inside])
-        self.kept_density.append(np.asarray(gas.density, dtype=float)[inside])
-        if pot is not None:
-            self.kept_potential.append(np.asarray(pot, dtype=float)[inside])
+        order = inside[np.argsort(shell[inside], kind="stable")]
+        bounds = np.cumsum(np.bincount(shell[inside], minlength=self.n_shells))[:-1]
+        for keep, values in ((self.kept_density, gas.density), (self.kept_potential, pot)):
+            if values is not None:
+                by_shell = np.split(np.asarray(values, dtype=float)[order], bounds)
+                for k, part in enumerate(by_shell):
+                    keep[k].append(part)
         v = gas.velocity
         self.has_velocity = v is not None if self.has_velocity is None else self.has_velocity
         if v is not None and len(m):
@@ -235,9 +239,6 @@ class _Sums:
             if center_moves:
                 key = (r.view(np.uint64) >> _KEY_SHIFT).astype(np.intp)
                 self.key_count += np.bincount(key, minlength=_N_KEYS)
-                self.key_m += np.bincount(key, weights=m, minlength=_N_KEYS)
-                for a in range(3):
-                    self.key_mv[:, a] += np.bincount(key, weights=m * v[:, a], minlength=_N_KEYS)
 
 
 def _median_bins(key_count):
@@ -253,42 +254,66 @@ def _median_bins(key_count):
     return b_lo, b_hi, lo_rank - below, hi_rank - below
 
 
-def _sphere_velocity(chunks, center, sums):
-    """:func:`dcaf_extract.analysis.per_snapshot.sphere_velocity` from the histogram of
-    the first sweep and the elements of the median's bins, read again."""
-    b_lo, b_hi, k_lo, k_hi = _median_bins(sums.key_count)
+def _second_sweep(chunks, center, sums, r_pl, G, *, velocity):
+    """The second sweep: the sum of m v (Msun km/s) over the elements nearer than the
+    median radius and their mass (``velocity``), and the shell sums of m times the unit
+    Plummer potential of radius ``r_pl`` (None: not wanted).
+
+    The median is the element (or the mean of the two) of the ranks numpy's median
+    takes; the elements of the histogram bins holding those ranks are gathered, the
+    ones of the bins below summed as they come.
+    """
+    edges = sums.edges
+    n_shells = len(edges) - 1
+    place = Locator(edges)
+    unit = np.zeros(n_shells + 2)
+    below_m, below_mv = 0.0, np.zeros(3)
     rs, ms, vs = [], [], []
+    if velocity:
+        b_lo, b_hi, k_lo, k_hi = _median_bins(sums.key_count)
     for _, gas in chunks:
         r = radii_about(gas.position, center)
-        key = (r.view(np.uint64) >> _KEY_SHIFT).astype(np.intp)
-        pick = np.flatnonzero((key >= b_lo) & (key <= b_hi))
-        rs.append(r[pick])
-        ms.append(np.asarray(gas.mass, dtype=float)[pick])
-        vs.append(np.asarray(gas.velocity, dtype=float)[pick])
-    r, m, v = np.concatenate(rs), np.concatenate(ms), np.concatenate(vs)
-    rsorted = np.sort(r)
-    if k_lo == k_hi:
-        median = rsorted[k_lo]
-    else:  # np.median of an even count: the mean of the two middle elements
-        median = np.mean(rsorted[[k_lo, k_hi]])
-    w = np.where(r <= median, m, 0.0)
-    msum = float(sums.key_m[:b_lo].sum()) + float(w.sum())
-    mv = sums.key_mv[:b_lo].sum(axis=0) + w @ v
-    return mv / msum
+        m = np.asarray(gas.mass, dtype=float)
+        if r_pl is not None:
+            k = place(r, side="right")
+            unit += np.bincount(
+                k, weights=m * _unit_plummer_potential(r_pl, G, r), minlength=len(unit)
+            )
+        if velocity:
+            v = np.asarray(gas.velocity, dtype=float)
+            key = (r.view(np.uint64) >> _KEY_SHIFT).astype(np.intp)
+            w = np.where(key < b_lo, m, 0.0)
+            below_m += float(w.sum())
+            below_mv += w @ v
+            pick = np.flatnonzero((key >= b_lo) & (key <= b_hi))
+            rs.append(r[pick])
+            ms.append(m[pick])
+            vs.append(v[pick])
+    sphere = None
+    if velocity:
+        r, m, v = np.concatenate(rs), np.concatenate(ms), np.concatenate(vs)
+        rsorted = np.sort(r)
+        if k_lo == k_hi:
+            median = rsorted[k_lo]
+        else:  # np.median of an even count: the mean of the two middle elements
+            median = np.mean(rsorted[[k_lo, k_hi]])
+        w = np.where(r <= median, m, 0.0)
+        sphere = (below_mv + w @ v) / (below_m + float(w.sum()))
+    return sphere, unit[1 : n_shells + 1]
 
 
-def _percentiles(shell, values, n_shells, percentiles=PERCENTILES):
-    """Per-shell percentiles (%) of ``values`` as
-    :meth:`dcaf_extract.analysis.radial_bins.RadialBins.shell_percentiles`."""
+def _percentiles(kept, percentiles=PERCENTILES):
+    """Per-shell percentiles (%) of the values kept shell by shell, as
+    :meth:`dcaf_extract.analysis.radial_bins.RadialBins.shell_percentiles`; each shell's
+    chunks are joined, sorted and let go in turn (``kept`` is emptied)."""
     q = np.asarray(percentiles, dtype=float) / 100.0
-    order = np.argsort(shell, kind="stable")
-    bounds = np.concatenate(([0], np.cumsum(np.bincount(shell, minlength=n_shells))))
-    out = np.full((len(q), n_shells), np.nan)
-    for k in range(n_shells):
-        lo, hi = bounds[k], bounds[k + 1]
-        if hi == lo:
+    out = np.full((len(q), len(kept)), np.nan)
+    for k in range(len(kept)):
+        parts, kept[k] = kept[k], []
+        block = np.concatenate(parts) if parts else np.zeros(0)
+        del parts
+        if len(block) == 0:
             continue
-        block = np.take(values, order[lo:hi])
         block.sort()
         pos = q * (len(block) - 1)
         below = np.floor(pos).astype(np.int64)
@@ -353,8 +378,12 @@ def sweep_gas(
             out["R_pl"], out["S"] = np.float64(np.nan), np.float64(0.0)
             out["unit_potential_mean"] = np.full(len(edges) - 1, np.nan)
     velocity = np.zeros(3)
-    if sums.has_velocity and center_moves and sums.key_count.sum():
-        velocity = _sphere_velocity(chunks, center, sums)
+    unit_sums = None
+    want_velocity = bool(sums.has_velocity and center_moves and sums.key_count.sum())
+    if want_velocity or r_pl is not None:
+        sphere, unit_sums = _second_sweep(chunks, center, sums, r_pl, G, velocity=want_velocity)
+        if want_velocity:
+            velocity = sphere
     if sums.has_velocity:
         between = sums.flow_a - sums.flow_b @ velocity
         out["inflow_rate"] = inflow_from_sums(
@@ -370,21 +399,19 @@ def sweep_gas(
     count = lay.shells(sums.count)
     nonempty = count > 0
 
-    def shell_mean(per_bin):
+    def shell_mean_of(per_shell):
         with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(nonempty, lay.shells(per_bin) / point_shell_mass, np.nan)
+            return np.where(nonempty, per_shell / point_shell_mass, np.nan)
+
+    def shell_mean(per_bin):
+        return shell_mean_of(lay.shells(per_bin))
 
     mid = np.cbrt(0.5 * (edges[:-1] ** 3 + edges[1:] ** 3))
     with np.errstate(invalid="ignore", divide="ignore"):
         rms = np.where(
             nonempty & (shell_mass > 0), np.sqrt(lay.shells(sums.mr2) / shell_mass), mid
         )
-    n_shells = len(edges) - 1
-    shell = np.concatenate(sums.kept_shell) if sums.kept_shell else np.zeros(0, np.int16)
-    density = np.concatenate(sums.kept_density) if sums.kept_density else np.zeros(0)
-    sums.kept_density = []
-    dens_pct = _percentiles(shell, density, n_shells)
-    del density
+    dens_pct = _percentiles(sums.kept_density)
     dens = shell_mass / shell_volumes(edges)
     if spread:
         shell_mass = np.diff(sums.spread_sum[len(points) :])
@@ -398,30 +425,10 @@ def sweep_gas(
     )
     if sums.has_potential:
         out["potential_mean"] = shell_mean(sums.mpot)
-        potential = np.concatenate(sums.kept_potential)
-        sums.kept_potential = []
-        out["potential_percentiles"] = _percentiles(shell, potential, n_shells)
+        out["potential_percentiles"] = _percentiles(sums.kept_potential)
     if r_pl is not None:
-        out["unit_potential_mean"] = _unit_potential_means(
-            chunks, center, edges, r_pl, G, point_shell_mass, nonempty
-        )
+        out["unit_potential_mean"] = shell_mean_of(unit_sums)
     return out
-
-
-def _unit_potential_means(chunks, center, edges, r_pl, G, shell_mass, nonempty):
-    """Mass-weighted shell means of the unit Plummer potential (a sweep of the radii)."""
-    n_shells = len(edges) - 1
-    place = Locator(edges)
-    total = np.zeros(n_shells + 2)
-    for _, gas in chunks:
-        r = radii_about(gas.position, center)
-        k = place(r, side="right")
-        m = np.asarray(gas.mass, dtype=float)
-        total += np.bincount(
-            k, weights=m * _unit_plummer_potential(r_pl, G, r), minlength=len(total)
-        )
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(nonempty, total[1 : n_shells + 1] / shell_mass, np.nan)
 
 
 def _bin_statistics(sums, spread_enclosed_at_points):

@@ -18,6 +18,7 @@ from dcaf_extract.analysis.gas_sweep import KEPT_BYTES_PER_ELEMENT, ONSET_BYTES_
 
 __all__ = [
     "CHUNK_BYTES_PER_ROW",
+    "MAX_CHUNK_ROWS",
     "MIN_CHUNK_ROWS",
     "WHOLE_BYTES_PER_ELEMENT",
     "auto_memory_bound",
@@ -36,6 +37,10 @@ WHOLE_BYTES_PER_ELEMENT = 150
 CHUNK_BYTES_PER_ROW = 220
 #: Fewest rows a chunk may have (smaller chunks spend their time in per-chunk work).
 MIN_CHUNK_ROWS = 1 << 16
+#: Most rows a chunk has: larger chunks are no faster (their temporaries leave the
+#: processor's cache: 2^18 rows 0.30 s of CPU per 10^6 particles, 2^20 0.56 s,
+#: docs/benchmarks.md), so a bound above what they need is not used.
+MAX_CHUNK_ROWS = 1 << 18
 #: Fixed bytes of the chunked analysis (the radius histogram of the median, 10 MiB,
 #: and the interpreter's working set beyond the imports).
 FIXED_BYTES = 64 * 2**20
@@ -118,7 +123,7 @@ def chunked_gas(series, i, gas_fields, bound, *, onset=False):
             f"{chunks.n} gas elements need at least {format_bytes(need)} read in chunks"
             + (" (the onset snapshot keeps their radii, masses and densities)" if onset else "")
         )
-    rows = int(min(rows, chunks.n))
+    rows = int(min(rows, chunks.n, MAX_CHUNK_ROWS))
     log.info(
         "%s: %d gas elements read in chunks of %d rows (memory bound %s)",
         series.paths[i],
