@@ -16,7 +16,9 @@ interleaved pass by pass:
 Two series over the same time span, of n and 2n snapshots, give the cost per added
 snapshot ((T_2n - T_n) / n), so start-up and the series-level fits cancel; each pass
 times both series with every stage, and the medians and ranges over ``--passes`` are
-reported with the ratios taken inside each pass. ``--engines yt`` adds the extraction
+reported with the ratios taken inside each pass. ``--max-memory 1GiB`` adds the
+extraction under that memory bound (snapshots read in chunks: docs/method.md section
+1.11); the other extraction stages read every snapshot whole. ``--engines yt`` adds the extraction
 through yt's frontend; ``--default-region`` adds the extraction with the default region
 (a stars-only pass first). ``--workers 1 2`` instead times whole runs (wall clock, default
 region) of one series of ``--n-snapshots`` with each worker count, interleaved.
@@ -86,14 +88,17 @@ def bare_series(directory):
     return time.process_time() - t
 
 
-def extract_series(directory, *, engine="h5py", region=REGION, workers=1, center="auto"):
-    """CPU seconds (this process) and wall seconds of one whole run_extraction."""
+def extract_series(
+    directory, *, engine="h5py", region=REGION, workers=1, center="auto", max_memory=None
+):
+    """CPU seconds (this process) and wall seconds of one whole run_extraction (every
+    snapshot read whole unless ``max_memory`` says otherwise)."""
     series = SnapshotSeries.open(directory, engine=engine)
     out = Path(tempfile.mkdtemp(prefix="dcaf-bench-out-"))
     try:
         opts = ExtractOptions(region_radius=region, center=center)
         w, c = time.perf_counter(), time.process_time()
-        res = run_extraction(series, out, options=opts, workers=workers)
+        res = run_extraction(series, out, options=opts, workers=workers, max_memory=max_memory)
         return time.process_time() - c, time.perf_counter() - w, res
     finally:
         shutil.rmtree(out, ignore_errors=True)
@@ -225,6 +230,8 @@ def per_snapshot(args, base):
     stages = ["bare", "plain", "plain_lookup"] + [f"extract_{e}" for e in args.engines]
     if args.default_region:
         stages.append("extract_h5py_default_region")
+    if args.max_memory:
+        stages.append("extract_h5py_chunked")
     per = {k: [] for k in stages}
     totals = {k: {n1: [], n2: []} for k in stages}
     for p in range(args.passes):
@@ -238,6 +245,10 @@ def per_snapshot(args, base):
             if args.default_region:
                 t["extract_h5py_default_region"][n] = extract_series(
                     dirs[n], region=None, center=args.center
+                )[0]
+            if args.max_memory:
+                t["extract_h5py_chunked"][n] = extract_series(
+                    dirs[n], center=args.center, max_memory=args.max_memory
                 )[0]
         for k in stages:
             totals[k][n1].append(t[k][n1])
@@ -326,6 +337,12 @@ def main():
         help="instead: one series of --n-snapshots, whole runs with each worker count",
     )
     ap.add_argument("--data", type=Path, default=None, help="keep and reuse the series here")
+    ap.add_argument(
+        "--max-memory",
+        default=None,
+        help="also time run_extraction with this memory bound (e.g. 1GiB): snapshots whose "
+        "whole read would need more are read in chunks (stage extract_h5py_chunked)",
+    )
     ap.add_argument(
         "--center",
         choices=("auto", "domain"),

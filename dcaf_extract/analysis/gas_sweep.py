@@ -61,9 +61,11 @@ __all__ = [
     "sweep_onset",
 ]
 
-#: Bytes :func:`sweep_gas` keeps per element inside the shells (density and potential
-#: in float64, by shell) for the shells' percentiles.
-KEPT_BYTES_PER_ELEMENT = 16
+#: Bytes :func:`sweep_gas` keeps per element inside the shells for the shells'
+#: percentiles: their density and potential in float64, by shell, 16 bytes, and what
+#: the allocator and the last step add (measured 18-20 at 10^7-5x10^7 particles:
+#: docs/benchmarks.md).
+KEPT_BYTES_PER_ELEMENT = 20
 #: Bytes per element :func:`sweep_onset` keeps and sorts (radius, mass, density, cell
 #: size, and the sort's index and sorted copies).
 ONSET_BYTES_PER_ELEMENT = 72

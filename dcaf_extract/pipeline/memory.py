@@ -1,12 +1,14 @@
 """How much memory a worker may use on one snapshot, and whether it reads it whole or
 in chunks (docs/method.md section 1.11).
 
-A snapshot is read whole when its arrays and the analysis' temporaries
-(:data:`WHOLE_BYTES_PER_ELEMENT` per gas element) fit in the bound; else, where the
-format can read its gas in chunks (:meth:`dcaf_extract.snapshot.series.SnapshotSeries.gas_chunks`),
-in chunks of as many rows as fit beside what the chunked analysis keeps
-(:mod:`dcaf_extract.analysis.gas_sweep`). The bound is ``--max-memory`` or, by default,
-half the memory the machine has available shared among the workers.
+Where the format can read its gas in chunks
+(:meth:`dcaf_extract.snapshot.series.SnapshotSeries.gas_chunks`), a snapshot is read in
+chunks (:mod:`dcaf_extract.analysis.gas_sweep`) when it has more than
+:data:`CHUNKED_ABOVE` elements (the chunks are then faster as well as smaller) or when
+its whole read and the analysis' temporaries (:data:`WHOLE_BYTES_PER_ELEMENT` per gas
+element) would not fit in the bound; the chunks have as many rows as fit beside what the
+chunked analysis keeps, at most :data:`MAX_CHUNK_ROWS`. The bound is ``--max-memory``
+or, by default, half the memory the machine has available shared among the workers.
 """
 
 import dataclasses
@@ -17,6 +19,7 @@ import re
 from dcaf_extract.analysis.gas_sweep import KEPT_BYTES_PER_ELEMENT, ONSET_BYTES_PER_ELEMENT
 
 __all__ = [
+    "CHUNKED_ABOVE",
     "CHUNK_BYTES_PER_ROW",
     "MAX_CHUNK_ROWS",
     "MIN_CHUNK_ROWS",
@@ -41,6 +44,10 @@ MIN_CHUNK_ROWS = 1 << 16
 #: processor's cache: 2^18 rows 0.30 s of CPU per 10^6 particles, 2^20 0.56 s,
 #: docs/benchmarks.md), so a bound above what they need is not used.
 MAX_CHUNK_ROWS = 1 << 18
+#: Snapshots of more elements are read in chunks whatever the bound: at 10^6 particles
+#: the chunked pass already takes 0.28-0.34 s against the whole read's 0.38-0.52 s, at
+#: 5x10^7 14 s against 33 s (docs/benchmarks.md).
+CHUNKED_ABOVE = 1 << 20
 #: Fixed bytes of the chunked analysis (the radius histogram of the median, 10 MiB,
 #: and the interpreter's working set beyond the imports).
 FIXED_BYTES = 64 * 2**20
@@ -99,8 +106,9 @@ def auto_memory_bound(workers=1):
 
 
 def chunked_gas(series, i, gas_fields, bound, *, onset=False):
-    """The gas of snapshot ``i`` as chunks when a whole read would exceed ``bound``
-    bytes and the format reads chunks; else None (read it whole).
+    """The gas of snapshot ``i`` as chunks where the format reads chunks and the
+    snapshot has more than :data:`CHUNKED_ABOVE` elements or a whole read would exceed
+    ``bound`` bytes; else None (read it whole; always where ``bound`` is None).
 
     Raises
     ------
@@ -112,7 +120,9 @@ def chunked_gas(series, i, gas_fields, bound, *, onset=False):
     if bound is None or reader is None:
         return None
     chunks = reader(i, rows=MIN_CHUNK_ROWS, gas_fields=gas_fields)
-    if chunks is None or chunks.n * WHOLE_BYTES_PER_ELEMENT <= bound:
+    if chunks is None:
+        return None
+    if chunks.n <= CHUNKED_ABOVE and chunks.n * WHOLE_BYTES_PER_ELEMENT <= bound:
         return None
     kept = chunks.n * (ONSET_BYTES_PER_ELEMENT if onset else KEPT_BYTES_PER_ELEMENT)
     rows = (bound - kept - FIXED_BYTES) // CHUNK_BYTES_PER_ROW

@@ -94,10 +94,11 @@ def add_parser(subparsers, name, help_text):
         type=_memory,
         default="auto",
         metavar="BYTES",
-        help="memory one worker may use on one snapshot (e.g. 4GiB, 512M): a larger "
-        "snapshot is read and analysed in chunks where its format can (STARFORGE with "
-        "h5py), with the same results to rounding; 'none': read every snapshot whole "
-        "(default: auto, half the available memory over the workers)",
+        help="memory one worker may use on one snapshot (e.g. 4GiB, 512M): a snapshot "
+        "larger than that, or of more than 2^20 elements, is read and analysed in chunks "
+        "where its format can (STARFORGE with h5py), with the same results to rounding; "
+        "'none': read every snapshot whole (default: auto, half the available memory "
+        "over the workers)",
     )
     add_cluster_arguments(p, what="snapshot task")
     _add_bootstrap_arguments(p)
