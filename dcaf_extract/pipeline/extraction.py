@@ -280,9 +280,10 @@ def run_extraction(
     max_memory : "auto", int, str or None
         Bytes one worker may use on one snapshot (an int, or text such as "4GiB"): a
         snapshot whose whole read would need more, or of more than 2^20 elements, is
-        read and analysed in chunks where its format can (docs/method.md section 1.11). "auto": half the memory available
-        on this machine over the workers (on a cluster: the ``memory`` of its jobs over
-        their cores, where given); None: every snapshot read whole. The same results
+        read and analysed in chunks where its format can (docs/method.md section 1.11).
+        "auto": half the memory available on this machine over the workers (on a
+        cluster: the ``memory`` of its jobs over their cores, where given); None: every
+        snapshot read whole. The same results
         to rounding.
 
     Returns
