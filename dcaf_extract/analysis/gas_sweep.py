@@ -462,20 +462,18 @@ def sweep_onset(chunks, center, options, path, *, spread=False):
     """The onset of :func:`dcaf_extract.analysis.per_snapshot.onset_from_arrays` from
     the gas in ``chunks``: one sweep keeping each element's radius, mass, density and
     (``spread``) cell size, sorted by radius (the onset's order statistics need them)."""
-    rs, ms, ds, hs = [], [], [], []
-    for _, gas in chunks:
-        rs.append(radii_about(gas.position, center))
-        ms.append(np.asarray(gas.mass, dtype=float))
-        ds.append(np.asarray(gas.density, dtype=float))
-        h = _cells(gas, spread)
-        if h is not None:
-            hs.append(h)
-    arrays = {"r": np.concatenate(rs)}
-    del rs
-    arrays["mass"] = np.concatenate(ms)
-    del ms
-    arrays["density"] = np.concatenate(ds)
-    del ds
-    if hs:
-        arrays["cell_size"] = np.concatenate(hs)
+    n = chunks.n
+    keys = ("r", "mass", "density", *(("cell_size",) if spread else ()))
+    arrays = {k: np.empty(n) for k in keys}  # filled in place: no joined copies
+    filled = 0
+    for start, gas in chunks:
+        sl = slice(start, start + gas.n)
+        arrays["r"][sl] = radii_about(gas.position, center)
+        arrays["mass"][sl] = gas.mass
+        arrays["density"][sl] = gas.density
+        if spread:
+            arrays["cell_size"][sl] = _cells(gas, spread)
+        filled += gas.n
+    if filled != n:
+        raise ValueError(f"{path}: read {filled} gas elements in chunks, expected {n}")
     return onset_from_arrays(arrays, options, path)
