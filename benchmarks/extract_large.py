@@ -111,18 +111,18 @@ def main():
         print(f"peak RSS of the same run on 2x10^4 particles: {base / 2**20:.0f} MiB")
         print("| --max-memory | peak RSS (MiB) | above the small run's (MiB) | that / file bytes "
               "| wall (s) | CPU (s) | CPU ns per particle per snapshot "
-              "| largest relative difference |")  # fmt: skip
+              "| largest difference (column) |")  # fmt: skip
         print("|---|---|---|---|---|---|---|---|")
         whole = Path(tmp) / "whole"
         rows = {"none": run(series, whole, "none")}
         for bound in args.max_memory:
             rows[bound] = run(series, Path(tmp) / f"out-{bound}", bound)
         for bound, (peak, wall, cpu) in rows.items():
-            diff = (
-                "-"
-                if bound == "none"
-                else f"{largest_difference(whole, Path(tmp) / f'out-{bound}'):.1e}"
-            )
+            if bound == "none":
+                diff = "-"
+            else:
+                d, where = largest_difference(whole, Path(tmp) / f"out-{bound}")
+                diff = f"{d:.1e} ({where})"
             per = 1e9 * cpu / (args.n_gas * args.n_snapshots)
             above = peak - base
             print(f"| {bound} | {peak / 2**20:.0f} | {above / 2**20:.0f} | {above / field:.2f} "

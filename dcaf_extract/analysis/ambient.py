@@ -43,9 +43,15 @@ class ShellDensities:
         Radii of the elements, pc.
     density : (n,) float
         Their local densities, Msun/pc^3.
+    presorted : bool
+        ``r`` is ascending (and ``density`` in its order): no sort, no copies.
     """
 
-    def __init__(self, r, density):
+    def __init__(self, r, density, *, presorted=False):
+        if presorted:  # ``r`` ascending already: the arrays are taken as they are
+            self.r = np.asarray(r, dtype=float)
+            self.density = np.asarray(density, dtype=float)
+            return
         order = np.argsort(r, kind="stable")
         self.r = np.asarray(r, dtype=float)[order]
         self.density = np.asarray(density, dtype=float)[order]

@@ -66,9 +66,10 @@ __all__ = [
 #: the allocator and the last step add (measured 18-20 at 10^7-5x10^7 particles:
 #: docs/benchmarks.md).
 KEPT_BYTES_PER_ELEMENT = 20
-#: Bytes per element :func:`sweep_onset` keeps and sorts (radius, mass, density, cell
-#: size, and the sort's index and sorted copies).
-ONSET_BYTES_PER_ELEMENT = 72
+#: Bytes per element :func:`sweep_onset` keeps and sorts: radius, mass and density
+#: (24), the sort's index and one array's sorted copy (16), and the onset's cumulative
+#: mass (docs/benchmarks.md).
+ONSET_BYTES_PER_ELEMENT = 48
 
 #: The radius histogram that finds the median radius: r's float64 bits shifted right
 #: by this many (1 + 11 exponent + 6 mantissa bits: 2^18 bins 1.6% wide).
@@ -476,4 +477,9 @@ def sweep_onset(chunks, center, options, path, *, spread=False):
         filled += gas.n
     if filled != n:
         raise ValueError(f"{path}: read {filled} gas elements in chunks, expected {n}")
-    return onset_from_arrays(arrays, options, path)
+    # one sort by radius, each array put in that order in turn (one temporary at a time)
+    order = np.argsort(arrays["r"], kind="stable")
+    for k in keys:
+        arrays[k] = arrays[k][order]
+    del order
+    return onset_from_arrays(arrays, options, path, presorted=True)

@@ -410,10 +410,11 @@ def analyse_gas_arrays(
     return out
 
 
-def onset_from_arrays(arrays, options, path):
+def onset_from_arrays(arrays, options, path, *, presorted=False):
     """Retention radii, calibration radius and R_pl0 from the onset gas arrays, and
     where the retention radii lie against the ambient medium (``density_contrast`` at
-    each radius, ``ambient_radius``: :func:`density_contrast`, :func:`ambient_radius`)."""
+    each radius, ``ambient_radius``: :func:`density_contrast`, :func:`ambient_radius`).
+    ``presorted``: the arrays are in ascending order of radius (no sort, no copies)."""
     r, m, h = arrays["r"], arrays["mass"], arrays.get("cell_size")
     r_all, density_all = r, arrays["density"]
     if options.total_radius is not None:
@@ -423,7 +424,9 @@ def onset_from_arrays(arrays, options, path):
     if len(m) == 0:
         raise ValueError(f"{path}: no gas at the onset snapshot")
     # one sort of the elements (or of the cells' break points) for every fraction
-    found = lagrangian_radii(r, m, [*options.fractions, options.f_cal], cell_size=h)
+    found = lagrangian_radii(
+        r, m, [*options.fractions, options.f_cal], cell_size=h, presorted=presorted and h is None
+    )
     radii, r_cal = found[:-1], float(found[-1])
     if h is None:
         bins = RadialBins(r, np.array([0.0, np.inf]), radii)
@@ -431,7 +434,7 @@ def onset_from_arrays(arrays, options, path):
     else:
         enclosed0 = spread_enclosed(r, m, h, radii)
     r_pl0, amp = fit_onset_radius(radii, enclosed0, onset_residual=options.onset_residual)
-    shells = ShellDensities(r_all, density_all)
+    shells = ShellDensities(r_all, density_all, presorted=presorted)
     inside = np.searchsorted(shells.r, r_cal, side="right")
     cloud = float(np.median(shells.density[:inside])) if inside else np.nan
     ambient = in_ambient(shells, radii, cloud, contrast=options.ambient_contrast)

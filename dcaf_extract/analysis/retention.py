@@ -107,12 +107,13 @@ def enclosed_mass(r, mass, radii, *, cell_size=None, block=1 << 20):
     return out.reshape(radii.shape)[()]  # a scalar for a scalar radius
 
 
-def lagrangian_radii(r, mass, fractions, *, total_mass=None, cell_size=None):
+def lagrangian_radii(r, mass, fractions, *, total_mass=None, cell_size=None, presorted=False):
     """Radii (pc) enclosing ``fractions`` of ``total_mass`` (default: the sum of ``mass``).
 
     The cumulative mass profile over the sorted radii is interpolated linearly,
     so the result is exact to within one element's mass. With ``cell_size``
     (AMR cells) the exact inverse of the :func:`cell_cumulative` profile.
+    ``presorted``: ``r`` is already ascending (point masses; no sort, no copies).
 
     Raises
     ------
@@ -131,9 +132,12 @@ def lagrangian_radii(r, mass, fractions, *, total_mass=None, cell_size=None):
             raise ValueError(f"fractions {fractions!r} of total mass {total} exceed the mass")
         # first break point where M reaches the target, then linear inside the segment
         return np.interp(f * total, m_at, x)
-    order = np.argsort(r)
-    rs = r[order]
-    cum = np.cumsum(mass[order])
+    if presorted:
+        rs, cum = r, np.cumsum(mass)
+    else:
+        order = np.argsort(r)
+        rs = r[order]
+        cum = np.cumsum(mass[order])
     total = cum[-1] if total_mass is None else float(total_mass)
     if len(rs) == 0 or total <= 0:
         raise ValueError("no mass to compute Lagrangian radii from")
