@@ -34,7 +34,7 @@ import h5py
 import numpy as np
 
 from ..snapshot import PRESCRIBED_ATTRIBUTE, GasData, Snapshot, SnapshotError
-from . import DEFAULT_ENGINE, STAR_SOURCES, check_engine, flash, flash_cells
+from . import DEFAULT_ENGINE, STAR_SOURCES, check_engine, flash, flash_cells, flash_chunks
 from .flash import (
     AUTO,
     DENS_CGS_PER_MSUN_PC3,
@@ -70,6 +70,7 @@ __all__ = [
     "find_snapshots",
     "is_snapshot",
     "particle_file_for",
+    "read_gas_chunks",
     "read_n_stars",
     "read_snapshot",
     "read_stars",
@@ -361,6 +362,29 @@ def read_stars(
         sinks=sinks,
         meta=meta,
     )
+
+
+def read_gas_chunks(
+    path,
+    *,
+    rows,
+    gas_fields=None,
+    star_source="particles",
+    particle_file=AUTO,
+    engine=DEFAULT_ENGINE,
+    **_options,
+):
+    """The leaf cells of a TORCH output in chunks of whole blocks, at most ``rows``
+    cells (at least one block), read on iteration: the gas of :func:`read_snapshot`
+    (h5py engine) a chunk at a time
+    (:class:`dcaf_extract.formats.flash_chunks.GridChunks`); None for ``engine="yt"``.
+    """
+    check_engine(engine)
+    if engine != "h5py":
+        return None
+    path, _, part_path = _locate(path, star_source, particle_file)
+    has_gpot, _, _ = flash.check_files(path, part_path)
+    return flash_chunks.grid_chunks(path, has_gpot, gas_fields=gas_fields, rows=rows)
 
 
 def read_snapshot(

@@ -236,7 +236,7 @@ class SnapshotSeries:
         """The gas of snapshot ``i`` in chunks of at most ``rows`` rows, or None.
 
         Uses the format's ``read_gas_chunks(path, *, rows, gas_fields, **options)``
-        (STARFORGE with the h5py engine); None where the format reads a snapshot whole.
+        (STARFORGE and TORCH with the h5py engine); None where the format reads a snapshot whole.
         Iterating the result yields ``(first row, GasData)`` and reads the files again.
         """
         n = len(self.paths)

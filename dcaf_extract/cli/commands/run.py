@@ -96,7 +96,7 @@ def add_parser(subparsers, name, help_text):
         metavar="BYTES",
         help="memory one worker may use on one snapshot (e.g. 4GiB, 512M): a snapshot "
         "larger than that, or of more than 2^20 elements, is read and analysed in chunks "
-        "where its format can (STARFORGE with h5py), with the same results to rounding; "
+        "where its format can (STARFORGE and TORCH with h5py), with the same results to rounding; "
         "'none': read every snapshot whole (default: auto, half the available memory "
         "over the workers)",
     )

@@ -1,7 +1,8 @@
 """A snapshot read and analysed in chunks (``--max-memory``, docs/method.md section
-1.11) gives what its whole read gives: the centre, the onset and every per-snapshot gas
-result to rounding, and the same tables; a bound too small for it and a bad value in a
-late chunk are one clear error each."""
+1.11) gives what its whole read gives, STARFORGE particles and TORCH cells alike: the
+same arrays, the centre, the onset and every per-snapshot gas result to rounding, and
+the same tables; a bound too small for it and a bad value in a late chunk are one clear
+error each."""
 
 import logging
 import warnings
@@ -27,6 +28,16 @@ from dcaf_extract.synthetic import StarFormation, default_times, write_series
 GAS = TwoPhaseGasModel(M0=1e4, R_pl0=4.0, t_ge=3.0, F_ret_max=2.2, t_exp=1.5, t0=1.0)
 FIELDS = ("potential", "velocity", "smoothing_length")
 N_GAS = 30_000
+
+
+@pytest.fixture(scope="module")
+def torch_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("torch_chunks") / "series"
+    write_series(
+        out, layout="torch", gas=GAS, stars=StarFormation(M_star=300.0),
+        times_myr=default_times(GAS, 4, t_end=6.0), seed=5,
+    )  # fmt: skip
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -82,6 +93,38 @@ def test_the_chunked_analysis_gives_the_whole_reads_results(series_dir, spread):
         _close(value, swept[key], 1e-8 if fitted else 1e-11, key)
 
 
+def test_torch_chunks_are_the_whole_grids_cells_and_give_its_results(torch_dir):
+    series = SnapshotSeries.open(torch_dir)
+    i = 3
+    snap = series.read(i)
+    chunks = series.gas_chunks(i, rows=5000)  # blocks of 8^3 cells: 9 blocks a chunk
+    parts = list(chunks)
+    assert len(parts) > 5 and [s for s, _ in parts] == list(range(0, chunks.n, 9 * 512))
+    for name in ("position", "mass", "density", "smoothing_length", "potential"):
+        joined = np.concatenate([getattr(g, name) for _, g in parts])
+        np.testing.assert_array_equal(joined, getattr(snap.gas, name), err_msg=name)
+    c = shrinking_sphere_center(snap.gas.position, snap.gas.mass)
+    np.testing.assert_allclose(gas_sweep.sweep_center(chunks, n=chunks.n), c, rtol=1e-14)
+    ctx = {
+        "radii": np.array([0.8, 1.6, 2.5, 4.0, 6.0]),
+        "r_cal": 7.0,
+        "edges": equal_volume_edges(9.0),
+        "r_pl0": 4.0,
+        "enclosed_t0": np.array([100.0, 600.0, 1500.0, 3500.0, 6000.0]),
+    }
+    whole = ps.analyse_gas_arrays(ps.gas_arrays(snap, c), **ctx)  # cells spread: "auto"
+    swept = gas_sweep.sweep_gas(chunks, c, time=snap.time, spread=True, **ctx)
+    assert set(swept) == set(whole) and bool(whole["bin_spread"])
+    for key, value in whole.items():
+        fitted = key in ("R_pl", "S", "unit_potential_mean")
+        _close(value, swept[key], 1e-8 if fitted else 1e-11, key)
+    options = ExtractOptions()
+    onset = ps.onset_from_arrays(ps.gas_arrays(snap, c), options, snap.path)
+    swept = gas_sweep.sweep_onset(chunks, c, options, snap.path, spread=True)
+    for key, value in onset.items():
+        _close(value, swept[key], 1e-8 if key in ("R_pl0", "amplitude") else 1e-12, key)
+
+
 def test_the_chunked_onset_is_the_whole_one(series_dir):
     series = SnapshotSeries.open(series_dir)
     i0 = series.t0_index
@@ -93,6 +136,38 @@ def test_the_chunked_onset_is_the_whole_one(series_dir):
     swept = gas_sweep.sweep_onset(chunks, c, options, snap.path)
     for key, value in whole.items():
         _close(value, swept[key], 1e-8 if key in ("R_pl0", "amplitude") else 1e-12, key)
+
+
+def test_a_torch_extraction_under_a_small_bound_gives_the_same_tables(
+    torch_dir, tmp_path, small_chunks, caplog
+):
+    whole = tmp_path / "whole"
+    _extract(torch_dir, whole, max_memory=None)
+    with caplog.at_level(logging.INFO, logger="dcaf_extract.pipeline.memory"):
+        _extract(torch_dir, tmp_path / "chunked", max_memory=48 * 2**20)
+    said = [r.getMessage() for r in caplog.records if "read in chunks of" in r.getMessage()]
+    # three snapshots of 520192 cells read in chunks by the region and gas passes, the
+    # onset one's also by the onset; the last, of 61440 cells (9 MiB read whole), whole
+    assert len(said) == 2 * 3 + 1 and not any("_0003" in s for s in said)
+    _same_tables(whole, tmp_path / "chunked")
+
+
+def _same_tables(a, b):
+    for name in ("benchmark", "gas_table", "retention", "births", "stars_table"):
+        ta, tb = Table.read(Path(a) / f"{name}.ecsv"), Table.read(Path(b) / f"{name}.ecsv")
+        assert ta.colnames == tb.colnames, name
+        for col in ta.colnames:
+            if ta[col].dtype.kind == "f":
+                np.testing.assert_allclose(
+                    tb[col],
+                    ta[col],
+                    rtol=1e-7,
+                    atol=1e-10,
+                    equal_nan=True,
+                    err_msg=f"{name}.{col}",
+                )
+            else:
+                assert list(ta[col]) == list(tb[col]), (name, col)
 
 
 def _extract(series_dir, out, **kw):
@@ -126,17 +201,7 @@ def test_an_extraction_under_a_small_bound_gives_the_same_tables(
     # the region pass (centre), the gas pass and the onset read every snapshot in chunks
     assert sum(f"chunks of {rows} rows" in s for s in said) == 2 * 6
     assert sum(f"chunks of {onset_rows} rows" in s for s in said) == 1
-    for name in ("benchmark", "gas_table", "retention", "births", "stars_table"):
-        a = Table.read(whole / f"{name}.ecsv")
-        b = Table.read(tmp_path / "chunked" / f"{name}.ecsv")
-        assert a.colnames == b.colnames, name
-        for col in a.colnames:
-            if a[col].dtype.kind == "f":
-                np.testing.assert_allclose(
-                    b[col], a[col], rtol=1e-7, atol=1e-10, equal_nan=True, err_msg=f"{name}.{col}"
-                )
-            else:
-                assert list(a[col]) == list(b[col]), (name, col)
+    _same_tables(whole, tmp_path / "chunked")
 
 
 def test_a_bound_too_small_is_one_error_naming_the_snapshot(series_dir, tmp_path, small_chunks):
