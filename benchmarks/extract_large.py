@@ -8,7 +8,7 @@ default region and centre: ``--max-memory`` each bound given, and ``--max-memory
 (every snapshot read whole, as before chunks existed). For each it reports the peak
 resident memory of the process (``ru_maxrss`` from ``wait4``) and that peak above the
 same command's on a series of 2x10^4 particles (the interpreter and its imports, which
-no bound covers), its wall and CPU time,
+no bound covers; the smaller of two runs), its wall and CPU time,
 and the largest difference of every float column of the tables from those of the
 whole reads, relative to the column's largest value.
 
@@ -107,7 +107,8 @@ def main():
         print(f"file bytes per snapshot: {field / 2**20:.0f} MiB")
         tiny = Path(tmp) / "tiny"
         write(tiny, 20_000, args.n_snapshots, args.seed)
-        base = run(tiny, Path(tmp) / "tiny-out", "none")[0]
+        # the smaller of two runs (their peaks differ by up to 190 MiB between runs)
+        base = min(run(tiny, Path(tmp) / f"tiny-out{k}", "none")[0] for k in range(2))
         print(f"peak RSS of the same run on 2x10^4 particles: {base / 2**20:.0f} MiB")
         print("| --max-memory | peak RSS (MiB) | above the small run's (MiB) | that / file bytes "
               "| wall (s) | CPU (s) | CPU ns per particle per snapshot "
