@@ -48,9 +48,9 @@ MAX_CHUNK_ROWS = 1 << 18
 #: the chunked pass already takes 0.28-0.34 s against the whole read's 0.38-0.52 s, at
 #: 5x10^7 14 s against 33 s (docs/benchmarks.md).
 CHUNKED_ABOVE = 1 << 20
-#: Fixed bytes of the chunked analysis (the radius histogram of the median, 10 MiB,
-#: and the interpreter's working set beyond the imports).
-FIXED_BYTES = 64 * 2**20
+#: Fixed bytes of the chunked analysis (the radius histogram of the median, 2 MiB, and
+#: the small arrays of the sums and of the stars).
+FIXED_BYTES = 16 * 2**20
 
 #: a number (a float's digits, an exponent allowed), a multiple's letter and B or iB
 _AMOUNT = re.compile(r"\s*([0-9]*\.?[0-9]+(?:[eE][0-9]+)?)\s*([kmgtKMGT]?)(i?[bB])?\s*")
