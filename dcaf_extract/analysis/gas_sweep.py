@@ -244,6 +244,16 @@ class _Sums:
                 self.key_count += np.bincount(key, minlength=_N_KEYS)
 
 
+def _again(chunks, fields):
+    """``chunks`` for a later sweep: only ``fields`` (besides position, mass, density)
+    and not checked again, where the chunks can say so."""
+    if hasattr(chunks, "select"):
+        chunks = chunks.select(fields)
+    if hasattr(chunks, "unchecked"):
+        chunks = chunks.unchecked()
+    return chunks
+
+
 def _median_bins(key_count):
     """The histogram bins holding the median radius's one or two middle elements
     (numpy's median: the mean of the two middle ones for an even count), as
@@ -384,7 +394,8 @@ def sweep_gas(
     unit_sums = None
     want_velocity = bool(sums.has_velocity and center_moves and sums.key_count.sum())
     if want_velocity or r_pl is not None:
-        sphere, unit_sums = _second_sweep(chunks, center, sums, r_pl, G, velocity=want_velocity)
+        again = _again(chunks, ("velocity",) if want_velocity else ())
+        sphere, unit_sums = _second_sweep(again, center, sums, r_pl, G, velocity=want_velocity)
         if want_velocity:
             velocity = sphere
     if sums.has_velocity:

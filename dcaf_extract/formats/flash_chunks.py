@@ -8,6 +8,7 @@ grid (the same float64 values bit for bit), and the leaf cells' volume checked a
 the domain once the last chunk is read. Units: pc, Msun, Msun/pc^3, km/s, (km/s)^2.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +53,7 @@ class GridChunks:
     rows: int
     fields: tuple
     has_gpot: bool
+    check: bool = True
 
     def __iter__(self):
         path = self.path
@@ -109,18 +111,19 @@ class GridChunks:
                     "potential": Source(path, "gpot", where=chunk_where),
                     "velocity": Source(path, "velx, vely, velz", where=chunk_where),
                 }
-                check_gas(
-                    {
-                        "position": x,
-                        "mass": dens,
-                        "density": dens,
-                        "smoothing_length": dx,
-                        "potential": gpot,
-                        "velocity": vel,
-                    },
-                    path=path,
-                    sources=sources,
-                )
+                if self.check:
+                    check_gas(
+                        {
+                            "position": x,
+                            "mass": dens,
+                            "density": dens,
+                            "smoothing_length": dx,
+                            "potential": gpot,
+                            "velocity": vel,
+                        },
+                        path=path,
+                        sources=sources,
+                    )
                 total_volume += vol.sum()
                 mass = vol  # in place, as read_gas: dens * vol / Msun, then the density
                 mass *= dens
@@ -150,7 +153,12 @@ class GridChunks:
         """The same chunks with only ``fields`` (position, mass and density always)."""
         keep = tuple(k for k in self.fields if k in fields or k in _ALWAYS)
         gpot = self.has_gpot and "potential" in keep
-        return GridChunks(self.path, self.n, self.rows, keep, gpot)
+        return GridChunks(self.path, self.n, self.rows, keep, gpot, self.check)
+
+    def unchecked(self):
+        """The same chunks read without checking their values again (for a later sweep
+        over chunks an earlier one checked; the domain's tiling is still checked)."""
+        return dataclasses.replace(self, check=False)
 
 
 _ALWAYS = ("position", "mass", "density", "smoothing_length")

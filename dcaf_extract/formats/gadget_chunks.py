@@ -9,6 +9,7 @@ arrays (the same float64 values bit for bit: HDF5 converts the stored type while
 reads, then the code unit is applied in place). Units as there: pc, Msun, km/s.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +56,7 @@ class GasChunks:
     _counts: tuple
     _columns: dict
     _mass_table: float | None
+    check: bool = True
 
     def __iter__(self):
         start = 0
@@ -75,7 +77,13 @@ class GasChunks:
             self._counts,
             keep,
             self._mass_table,
+            self.check,
         )
+
+    def unchecked(self):
+        """The same chunks read without checking their values again (for a later sweep
+        over chunks an earlier one checked)."""
+        return dataclasses.replace(self, check=False)
 
     def _file_chunks(self, f_path, count, start):
         with open_file(f_path) as f:
@@ -104,7 +112,8 @@ class GasChunks:
                     arrays[key] = out
                     # row j of the chunk is row a + j of the dataset
                     sources[key] = [Source(f_path, f"{_GAS_GROUP}/{name}", -a)]
-                check_gas(arrays, path=self.path, sources=sources)
+                if self.check:
+                    check_gas(arrays, path=self.path, sources=sources)
                 yield start + a, GasData(**arrays)
 
 
