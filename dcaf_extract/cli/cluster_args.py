@@ -16,6 +16,7 @@ BATCH_DEFAULTS = {
     "jobs": 1,
     "walltime": None,
     "account": None,
+    "log_directory": None,
 }
 
 
@@ -38,6 +39,12 @@ def add_cluster_arguments(p, *, what):
         "--walltime", help="batch job walltime, e.g. 04:00:00 (default: the system's)"
     )
     batch.add_argument("--account", help="batch account / project (default: none)")
+    batch.add_argument(
+        "--log-directory",
+        metavar="DIR",
+        help="where the batch jobs write their logs (created; default: the directory the "
+        "command runs in)",
+    )
     p.add_argument(
         "--retries",
         type=int,

@@ -1,5 +1,6 @@
 """The Dask engine on a cheap synthetic task: tables, resume after a kill, retries."""
 
+import json
 import os
 import signal
 import subprocess
@@ -145,6 +146,21 @@ def test_killed_grid_resumes_without_recomputing(tmp_path, client):
     assert sorted(started_after) == sorted({t.key for t in g.tasks()} - complete_before)
     assert all(engine.is_complete(out / t.output) for t in g.tasks())
     assert not list(out.rglob(".*.tmp")), "partial files left behind"
+
+
+@pytest.mark.parametrize("kind", ["slurm", "pbs"])
+def test_batch_jobs_log_where_told(kind, tmp_path, capsys):
+    from dcaf_sim import cli
+
+    logs = tmp_path / "job-logs"
+    script = engine.job_script(kind, log_directory=logs)
+    flag = "#SBATCH -e" if kind == "slurm" else "#PBS -e"
+    assert f"{flag} {logs}/" in script
+    # the same option on both command lines, seen in a dry run's job script
+    args = ["grid", "--preset", "paper-demo", "--dry-run", "--json",
+            "--cluster", kind, "--log-directory", str(logs)]  # fmt: skip
+    assert cli.main(args) == 0
+    assert f"{flag} {logs}/" in json.loads(capsys.readouterr().out)["job_script"]
 
 
 @pytest.mark.parametrize("kind", ["slurm", "pbs"])
