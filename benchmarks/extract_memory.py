@@ -18,8 +18,8 @@ cells by default), then reads it in a fresh process per engine and reports
 ``read`` (default: the fields the extraction reads, ``gas_fields_needed``: for STARFORGE
 PartType0 Coordinates, Masses, Density, Potential) or ``extract`` (that read plus the
 per-snapshot analysis of the gas pass, ``gas_arrays`` + ``analyse_gas_arrays``, as a
-worker runs it); ``field bytes`` then count only the fields read. ``chunked:BYTES``
-(STARFORGE): the gas pass on the snapshot read in chunks that fit BYTES
+worker runs it); ``field bytes`` then count only the fields read. ``chunked:BYTES``:
+the gas pass on the snapshot read in chunks that fit BYTES
 (``gas_sweep.sweep_gas`` about the domain centre, with the rows ``pipeline.memory``
 would choose; the "output" column is then the rows of one chunk).
 
@@ -148,18 +148,24 @@ def child(code, path, engine, what):
     t = time.perf_counter()
     if what.startswith("chunked:"):  # the gas pass on chunks under the bound given
         from dcaf_extract.analysis.gas_sweep import KEPT_BYTES_PER_ELEMENT, sweep_gas
-        from dcaf_extract.formats.starforge import read_gas_chunks, read_stars
         from dcaf_extract.pipeline import memory
 
+        if code == "starforge":
+            from dcaf_extract.formats.starforge import read_gas_chunks, read_stars
+        else:
+            from dcaf_extract.formats.torch import read_gas_chunks, read_stars
         bound = memory.parse_memory(what.split(":", 1)[1])
         stars = read_stars(path)  # the domain centre, as --center domain takes it
         probe = read_gas_chunks(path, rows=1, gas_fields=gas_fields)
         rows = (bound - probe.n * KEPT_BYTES_PER_ELEMENT - memory.FIXED_BYTES) // (
             memory.CHUNK_BYTES_PER_ROW
         )
+        if rows < memory.MIN_CHUNK_ROWS:
+            raise SystemExit(f"--what {what}: the bound is too small for {probe.n} elements")
         rows = int(min(rows, probe.n, memory.MAX_CHUNK_ROWS))
         chunks = read_gas_chunks(path, rows=rows, gas_fields=gas_fields)
-        sweep_gas(chunks, stars.center, time=stars.time, **context)
+        spread = code == "torch"  # AMR cells: masses spread over their size
+        sweep_gas(chunks, stars.center, time=stars.time, spread=spread, **context)
         n, out_bytes = probe.n, int(rows)  # the chunk's rows in place of the output
     else:
         snap = read_snapshot(path, **kwargs)
@@ -256,8 +262,9 @@ def main():
     here = str(Path(__file__).resolve().parent.parent)
     with tempfile.TemporaryDirectory(prefix="dcaf-mem-") as tmp:
         run = Path(args.data) if args.data else Path(tmp) / "run"
-        found = sorted(run.glob("*.hdf5")) if run.is_dir() else []
-        if found and args.code == "starforge":
+        pattern = "*.hdf5" if args.code == "starforge" else "*_hdf5_plt_cnt_*"
+        found = sorted(run.glob(pattern)) if run.is_dir() else []
+        if found:
             path = found[-1]  # written by an earlier run with --data
         else:
             path = write_snapshot(args.code, run, args.n_gas, args.cells_per_scale)

@@ -48,9 +48,10 @@ MAX_CHUNK_ROWS = 1 << 18
 #: the chunked pass already takes 0.28-0.34 s against the whole read's 0.38-0.52 s, at
 #: 5x10^7 14 s against 33 s (docs/benchmarks.md).
 CHUNKED_ABOVE = 1 << 20
-#: Fixed bytes of the chunked analysis (the radius histogram of the median, 2 MiB, and
-#: the small arrays of the sums and of the stars).
-FIXED_BYTES = 16 * 2**20
+#: Fixed bytes of a worker beside its snapshot: the interpreter and its imports (an
+#: extraction of 2x10^4 particles peaks at 168 MiB) and the chunked analysis' fixed
+#: arrays (its radius histogram, 2 MiB): the bound is the whole worker process's.
+FIXED_BYTES = 256 * 2**20
 
 #: a number (a float's digits, an exponent allowed), a multiple's letter and B or iB
 _AMOUNT = re.compile(r"\s*([0-9]*\.?[0-9]+(?:[eE][0-9]+)?)\s*([kmgtKMGT]?)(i?[bB])?\s*")
@@ -122,7 +123,7 @@ def chunked_gas(series, i, gas_fields, bound, *, onset=False):
     chunks = reader(i, rows=MIN_CHUNK_ROWS, gas_fields=gas_fields)
     if chunks is None:
         return None
-    if chunks.n <= CHUNKED_ABOVE and chunks.n * WHOLE_BYTES_PER_ELEMENT <= bound:
+    if chunks.n <= CHUNKED_ABOVE and chunks.n * WHOLE_BYTES_PER_ELEMENT + FIXED_BYTES <= bound:
         return None
     kept = chunks.n * (ONSET_BYTES_PER_ELEMENT if onset else KEPT_BYTES_PER_ELEMENT)
     rows = (bound - kept - FIXED_BYTES) // CHUNK_BYTES_PER_ROW
