@@ -212,7 +212,7 @@ def _stats(values):
 
 def per_snapshot(args, base):
     n1, n2 = args.n_snapshots, 2 * args.n_snapshots
-    size = args.n_gas if args.code == "starforge" else "grid6"
+    size = args.n_gas if args.code == "starforge" else f"grid6-{args.cells_per_scale:g}"
     dirs = {
         n: write(base / f"{args.code}-{size}-{n}", n, args.n_gas, args.seed, args.code)
         for n in (n1, n2)
@@ -338,6 +338,13 @@ def main():
     )
     ap.add_argument("--data", type=Path, default=None, help="keep and reuse the series here")
     ap.add_argument(
+        "--cells-per-scale",
+        type=float,
+        default=TORCH_GRID["cells_per_scale"],
+        help="TORCH: the synthetic grid's resolution (leaf cells grow as its cube; "
+        "default %(default)s: about 1.3x10^6 leaf cells)",
+    )
+    ap.add_argument(
         "--max-memory",
         default=None,
         help="also time run_extraction with this memory bound (e.g. 1GiB): snapshots whose "
@@ -351,6 +358,7 @@ def main():
         "in every snapshot by the shrinking sphere)",
     )
     args = ap.parse_args()
+    TORCH_GRID["cells_per_scale"] = args.cells_per_scale
     base = args.data or Path(tempfile.mkdtemp(prefix="dcaf-bench-"))
     base.mkdir(parents=True, exist_ok=True)
     try:

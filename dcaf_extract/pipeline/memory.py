@@ -44,9 +44,10 @@ MIN_CHUNK_ROWS = 1 << 16
 #: processor's cache: 2^18 rows 0.30 s of CPU per 10^6 particles, 2^20 0.56 s,
 #: docs/benchmarks.md), so a bound above what they need is not used.
 MAX_CHUNK_ROWS = 1 << 18
-#: Snapshots of more elements are read in chunks whatever the bound: at 10^6 particles
-#: the chunked pass already takes 0.28-0.34 s against the whole read's 0.38-0.52 s, at
-#: 5x10^7 14 s against 33 s (docs/benchmarks.md).
+#: Snapshots of more elements are read in chunks whatever the bound: a whole extraction
+#: costs 0.40x per added snapshot in chunks at 10^7 particles and 0.66x at 5x10^7, but
+#: 1.38x at 10^6, where the chunks' extra reads (the centre's, the second sweep's) are
+#: not yet paid back (docs/benchmarks.md).
 CHUNKED_ABOVE = 1 << 20
 #: Fixed bytes of a worker beside its snapshot: the interpreter and its imports (an
 #: extraction of 2x10^4 particles peaks at 168 MiB) and the chunked analysis' fixed
