@@ -2,7 +2,7 @@
 
 On one synthetic snapshot (``extract_memory.write_snapshot``: STARFORGE of N gas
 particles, or a TORCH grid), CPU time of the shrinking-sphere centre swept over the
-chunks (``gas_sweep.sweep_center``: one read of the positions and masses, their hashes)
+chunks (``center_sweep.sweep_center``: one read of the positions and masses, their hashes)
 against the chunked gas pass about it (``gas_sweep.sweep_gas``), chunks of 2^18 rows,
 the minimum of three.
 
@@ -19,7 +19,8 @@ from pathlib import Path
 
 from extract_memory import _analysis_context, write_snapshot
 
-from dcaf_extract.analysis.gas_sweep import sweep_center, sweep_gas
+from dcaf_extract.analysis.center_sweep import sweep_center
+from dcaf_extract.analysis.gas_sweep import sweep_gas
 
 
 def main():

@@ -8,10 +8,7 @@ arrays.
 ``chunks`` is any re-iterable of ``(first row, GasData)`` (for example
 :class:`dcaf_extract.formats.gadget_chunks.GasChunks`); every sweep reads it again.
 
-- :func:`sweep_center`: one sweep; the tracers of
-  :func:`dcaf_extract.analysis.region.tracers` kept as they come (the total mass that
-  fixes their probability is known only at the end, so each chunk keeps a superset
-  that later chunks thin).
+- the centre on the chunks: :mod:`dcaf_extract.analysis.center_sweep`;
 - :func:`sweep_gas`: two sweeps. The first sums everything that is a sum over elements
   (enclosed and shell masses, the bootstrap's bin statistics, shell means, the flow
   through the retention spheres split as sum m (x.v)/r minus V . sum m x / r so that
@@ -39,14 +36,6 @@ from dcaf_extract.analysis.per_snapshot import (
     onset_from_arrays,
 )
 from dcaf_extract.analysis.radial_bins import Locator, RadialBins, spread_enclosed
-from dcaf_extract.analysis.region import (
-    DEFAULT_SHRINK_FACTOR,
-    DEFAULT_SHRINK_STOP,
-    SHRINK_SAMPLE,
-    TRACER_BLOCK,
-    _hash_into,
-    shrink_tracers,
-)
 from dcaf_extract.analysis.retention import radii_about
 from dcaf_extract.analysis.shells import PERCENTILES, shell_volumes
 from dcaf_extract.bootstrap.resampling import N_SECTORS, octant_index
@@ -56,7 +45,6 @@ from dcaf_extract.fits.gasfit import fit_retention_snapshot
 __all__ = [
     "KEPT_BYTES_PER_ELEMENT",
     "ONSET_BYTES_PER_ELEMENT",
-    "sweep_center",
     "sweep_gas",
     "sweep_onset",
 ]
@@ -84,68 +72,6 @@ def _cells(gas, spread):
     if gas.smoothing_length is not None:
         return np.asarray(gas.smoothing_length, dtype=float)
     return np.cbrt(np.asarray(gas.mass, dtype=float) / np.asarray(gas.density, dtype=float))
-
-
-def sweep_center(
-    chunks,
-    *,
-    n,
-    shrink=DEFAULT_SHRINK_FACTOR,
-    stop_fraction=DEFAULT_SHRINK_STOP,
-    sample=SHRINK_SAMPLE,
-):
-    """The shrinking-sphere centre (3,) pc of the gas in ``chunks`` (``n`` elements):
-    :func:`dcaf_extract.analysis.region.shrinking_sphere_center`, to rounding.
-
-    Element i is kept when its hash u_i < p_i = min(1, sample m_i / M); with M unknown
-    until the end, a chunk keeps the elements below the bound of the mass seen so far
-    (a larger p), and the final M thins them to the same tracers.
-    """
-    if not (0 < shrink < 1 and 0 < stop_fraction < 1):
-        raise ValueError(
-            f"shrink and stop_fraction must lie in (0, 1), got {shrink}, {stop_fraction}"
-        )
-    xs, ms, us = [], [], []
-    seen = 0.0
-    s, t = np.empty(TRACER_BLOCK), np.empty(TRACER_BLOCK)
-    for _, gas in chunks:
-        x = np.asarray(gas.position, dtype=float)
-        m = np.asarray(gas.mass, dtype=float)
-        seen += float(np.sum(m))
-        if n <= sample:  # every element is a tracer
-            xs.append(x)
-            ms.append(m)
-            continue
-        if not seen > 0:
-            continue
-        scale = sample / seen
-        for lo in range(0, len(m), TRACER_BLOCK):
-            xb = x[lo : lo + TRACER_BLOCK]
-            k = len(xb)
-            u = _hash_into(xb, s[:k], t[:k]) * 2.0**-53
-            keep = np.flatnonzero(u < np.minimum(1.0, m[lo : lo + k] * scale))
-            xs.append(xb[keep])
-            ms.append(m[lo + keep])
-            us.append(u[keep])
-        # thin what earlier chunks kept to the bound of the mass seen so far
-        if len(xs) > 64:
-            xs, ms, us = _thin(xs, ms, us, scale)
-    if not seen > 0:
-        raise ValueError("the shrinking-sphere centre needs gas with positive mass")
-    x = np.concatenate(xs) if xs else np.zeros((0, 3))
-    m = np.concatenate(ms) if ms else np.zeros(0)
-    if n > sample:
-        u = np.concatenate(us)
-        p = np.minimum(1.0, m * (sample / seen))
-        keep = u < p
-        x, m = x[keep], m[keep] / p[keep]
-    return shrink_tracers(x, m, shrink=shrink, stop_fraction=stop_fraction)
-
-
-def _thin(xs, ms, us, scale):
-    x, m, u = np.concatenate(xs), np.concatenate(ms), np.concatenate(us)
-    keep = u < np.minimum(1.0, m * scale)
-    return [x[keep]], [m[keep]], [u[keep]]
 
 
 class _Sums:

@@ -9,6 +9,7 @@ import warnings
 
 import numpy as np
 
+from dcaf_extract.analysis.center_sweep import sweep_center, sweep_half_mass_radius
 from dcaf_extract.analysis.region import (
     OFFSET_WARNING_FRACTION,
     CenterOffsetWarning,
@@ -16,11 +17,12 @@ from dcaf_extract.analysis.region import (
 )
 from dcaf_extract.models import plummer
 from dcaf_extract.pipeline.cache import load_result, save_result, snapshot_key
+from dcaf_extract.pipeline.memory import chunked_gas
 
 __all__ = []
 
 
-def _center_check(series, i0, cache_dir, options, used, r_pl0):
+def _center_check(series, i0, cache_dir, options, used, r_pl0, bound=None):
     """The gas centre at t0 against the centre used there; warn when they are far apart.
 
     With ``center="auto"`` they are the same; otherwise the t0 snapshot's gas is read
@@ -28,7 +30,8 @@ def _center_check(series, i0, cache_dir, options, used, r_pl0):
     the warning, the Plummer radius of its half-mass radius about that centre (R_pl0
     fitted about a wrong centre grows with the error, and a centre far outside the
     cloud would never look far). Returns a provenance record (pc) and the number of
-    reads.
+    reads. A t0 snapshot larger than ``bound`` bytes is read in chunks
+    (:mod:`dcaf_extract.pipeline.memory`).
     """
     used = np.asarray(used, dtype=float)
     nread = 0
@@ -39,6 +42,18 @@ def _center_check(series, i0, cache_dir, options, used, r_pl0):
         ctx = {"shrink": options.center_shrink, "stop": options.center_stop_fraction}
         key = snapshot_key(series, i0, "gascenter2", ctx)
         cached = load_result(cache_dir, key)
+        chunks = None if cached is not None else chunked_gas(series, i0, (), bound)
+        if chunks is not None:
+            nread = 1
+            c = sweep_center(
+                chunks,
+                n=chunks.n,
+                shrink=options.center_shrink,
+                stop_fraction=options.center_stop_fraction,
+            )
+            half = sweep_half_mass_radius(chunks, c)
+            cached = {"gas_center": c, "R_pl_estimate": half / plummer.HALF_MASS_OVER_SCALE}
+            save_result(cache_dir, key, cached)
         if cached is None:
             reader = getattr(series, "read", None)
             snap = reader(i0, gas_fields=()) if reader is not None else series[i0]

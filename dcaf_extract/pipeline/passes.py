@@ -295,7 +295,9 @@ def run_passes(
     domain_centers = np.array([np.asarray(res["domain_center"], dtype=float) for res in results])
 
     r_pl0 = context["r_pl0"]
-    center_info, nread = _center_check(series, i0, cache_dir, options, centers[i0], r_pl0)
+    center_info, nread = _center_check(
+        series, i0, cache_dir, options, centers[i0], r_pl0, max_memory
+    )
     reads += nread
     center_info["domain_center_t0_pc"] = domain_centers[i0].tolist()
     off = float(np.linalg.norm(centers[i0] - domain_centers[i0]))

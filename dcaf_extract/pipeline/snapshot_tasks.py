@@ -17,7 +17,8 @@ run in the worker processes.
 import numpy as np
 
 from dcaf_extract import formats
-from dcaf_extract.analysis.gas_sweep import sweep_center, sweep_gas, sweep_onset
+from dcaf_extract.analysis.center_sweep import sweep_center
+from dcaf_extract.analysis.gas_sweep import sweep_gas, sweep_onset
 from dcaf_extract.analysis.per_snapshot import (
     analyse_gas_arrays,
     gas_arrays,

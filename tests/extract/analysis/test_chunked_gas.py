@@ -14,7 +14,7 @@ import pytest
 from astropy.table import Table
 
 from dcaf_extract import cli
-from dcaf_extract.analysis import gas_sweep
+from dcaf_extract.analysis import center_sweep, gas_sweep
 from dcaf_extract.analysis import per_snapshot as ps
 from dcaf_extract.analysis.region import shrinking_sphere_center
 from dcaf_extract.analysis.shells import equal_volume_edges
@@ -70,7 +70,7 @@ def test_the_chunked_analysis_gives_the_whole_reads_results(series_dir, spread):
     chunks = series.gas_chunks(i, rows=7001, gas_fields=FIELDS)
     assert chunks.n == N_GAS and len(list(chunks)) >= 5  # several chunks in 3 files
     c = shrinking_sphere_center(snap.gas.position, snap.gas.mass)
-    c_chunks = gas_sweep.sweep_center(chunks, n=chunks.n)
+    c_chunks = center_sweep.sweep_center(chunks, n=chunks.n)
     np.testing.assert_allclose(c_chunks, c, rtol=0, atol=1e-12 * np.abs(c).max())
     ctx = {
         "radii": np.array([0.8, 1.6, 2.5, 4.0, 6.0]),
@@ -104,7 +104,7 @@ def test_torch_chunks_are_the_whole_grids_cells_and_give_its_results(torch_dir):
         joined = np.concatenate([getattr(g, name) for _, g in parts])
         np.testing.assert_array_equal(joined, getattr(snap.gas, name), err_msg=name)
     c = shrinking_sphere_center(snap.gas.position, snap.gas.mass)
-    np.testing.assert_allclose(gas_sweep.sweep_center(chunks, n=chunks.n), c, rtol=1e-14)
+    np.testing.assert_allclose(center_sweep.sweep_center(chunks, n=chunks.n), c, rtol=1e-14)
     ctx = {
         "radii": np.array([0.8, 1.6, 2.5, 4.0, 6.0]),
         "r_cal": 7.0,
@@ -202,6 +202,33 @@ def test_an_extraction_under_a_small_bound_gives_the_same_tables(
     assert sum(f"chunks of {rows} rows" in s for s in said) == 2 * 6
     assert sum(f"chunks of {onset_rows} rows" in s for s in said) == 1
     _same_tables(whole, tmp_path / "chunked")
+
+
+def test_a_domain_centre_is_checked_against_the_gas_read_in_chunks(
+    series_dir, tmp_path, small_chunks, caplog
+):
+    """--center domain: the gas centre at t0 it is checked against (provenance) comes
+    from the chunks as from a whole read."""
+    options = ExtractOptions(center="domain")
+    runs = {}
+    for name, bound in (("whole", None), ("chunked", 3 * 2**20)):
+        caplog.clear()
+        with warnings.catch_warnings(), caplog.at_level(logging.INFO, "dcaf_extract.pipeline"):
+            warnings.simplefilter("ignore")  # the fits' flags and the centre's offset
+            res = run_extraction(
+                SnapshotSeries.open(series_dir), tmp_path / name, options=options,
+                max_memory=bound,
+            )  # fmt: skip
+        runs[name] = Table.read(tmp_path / name / "benchmark.ecsv").meta["provenance"]["center"]
+    # the last run read in chunks: the gas pass (6 snapshots), the onset and the check
+    assert sum("read in chunks of" in r.getMessage() for r in caplog.records) == 6 + 1 + 1
+    whole, chunked = runs["whole"], runs["chunked"]
+    assert whole["mode"] == chunked["mode"] == "domain"
+    np.testing.assert_allclose(chunked["gas_center_t0_pc"], whole["gas_center_t0_pc"], rtol=1e-13)
+    np.testing.assert_allclose(
+        chunked["offset_t0_over_R_pl0"], whole["offset_t0_over_R_pl0"], rtol=1e-9
+    )
+    assert res.benchmark is not None
 
 
 def test_a_bound_too_small_is_one_error_naming_the_snapshot(series_dir, tmp_path, small_chunks):
