@@ -35,7 +35,12 @@ from dcaf_extract.analysis.per_snapshot import (
     inflow_shell_edges,
     onset_from_arrays,
 )
-from dcaf_extract.analysis.radial_bins import Locator, RadialBins, spread_enclosed
+from dcaf_extract.analysis.radial_bins import (
+    Locator,
+    RadialBins,
+    linear_percentiles,
+    spread_enclosed,
+)
 from dcaf_extract.analysis.retention import radii_about
 from dcaf_extract.analysis.shells import PERCENTILES, shell_volumes
 from dcaf_extract.bootstrap.resampling import N_SECTORS, octant_index
@@ -251,13 +256,8 @@ def _percentiles(kept, percentiles=PERCENTILES):
         parts, kept[k] = kept[k], []
         block = np.concatenate(parts) if parts else np.zeros(0)
         del parts
-        if len(block) == 0:
-            continue
-        block.sort()
-        pos = q * (len(block) - 1)
-        below = np.floor(pos).astype(np.int64)
-        above = np.minimum(below + 1, len(block) - 1)
-        out[:, k] = block[below] + (block[above] - block[below]) * (pos - below)
+        if len(block):
+            out[:, k] = linear_percentiles(block, q)
     return out
 
 

@@ -19,7 +19,7 @@ Units: radii pc, masses Msun; sums in the units of their factors.
 
 import numpy as np
 
-__all__ = ["Locator", "RadialBins", "spread_enclosed"]
+__all__ = ["Locator", "RadialBins", "linear_percentiles", "spread_enclosed"]
 
 #: Elements per block: the per-block temporaries (an intp index, a product of factors)
 #: stay in the processor's cache and bound the memory beyond the index itself.
@@ -218,12 +218,18 @@ class RadialBins:
             if hi == lo:
                 continue
             block = np.take(values, order[lo:hi]).astype(float, copy=False)
-            block.sort()
-            pos = q * (len(block) - 1)
-            below = np.floor(pos).astype(np.int64)
-            above = np.minimum(below + 1, len(block) - 1)
-            out[:, k] = block[below] + (block[above] - block[below]) * (pos - below)
+            out[:, k] = linear_percentiles(block, q)
         return out
+
+
+def linear_percentiles(block, q):
+    """numpy's default (linear) percentiles of ``block`` (non-empty, float) at the
+    fractions ``q`` (0..1); ``block`` is sorted in place."""
+    block.sort()
+    pos = q * (len(block) - 1)
+    below = np.floor(pos).astype(np.int64)
+    above = np.minimum(below + 1, len(block) - 1)
+    return block[below] + (block[above] - block[below]) * (pos - below)
 
 
 def spread_enclosed(r, mass, cell_size, radii):

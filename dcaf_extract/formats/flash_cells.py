@@ -30,6 +30,7 @@ from .yt_support import quiet_yt
 __all__ = [
     "VELOCITY_VARIABLES",
     "block_locator",
+    "cell_sources",
     "has_velocities",
     "leaf_gas_summary",
     "read_cells_h5py",
@@ -245,6 +246,19 @@ def leaf_gas_summary(path, *, chunk_blocks=1024):
     return int(len(leaves) * nx * ny * nz), m_gas / MSUN_G, lo, hi
 
 
+def cell_sources(path, where):
+    """Gas array -> the :class:`Source` of the leaf cells' rows (``where(row)`` names a
+    row's block), for the messages of ``check_gas``."""
+    return {
+        "position": Source(path, "bounding box", where=where),
+        "smoothing_length": Source(path, "bounding box", where=where),
+        "density": Source(path, "dens", where=where),
+        "mass": Source(path, "dens", where=where),
+        "potential": Source(path, "gpot", where=where),
+        "velocity": Source(path, "velx, vely, velz", where=where),
+    }
+
+
 def read_gas(path, part_path, has_gpot, *, with_bgpt=False, engine="h5py"):
     """The leaf cells of a plot file or checkpoint as checked gas, D-CAF units.
 
@@ -271,15 +285,7 @@ def read_gas(path, part_path, has_gpot, *, with_bgpt=False, engine="h5py"):
     gpot = grid.pop("gpot")
     vel = grid.pop("vel", None)
     ncell = len(dens_cgs) // max(grid["n_leaves"], 1)
-    where = block_locator(path, ncell)
-    grid_sources = {
-        "position": Source(path, "bounding box", where=where),
-        "smoothing_length": Source(path, "bounding box", where=where),
-        "density": Source(path, "dens", where=where),
-        "mass": Source(path, "dens", where=where),
-        "potential": Source(path, "gpot", where=where),
-        "velocity": Source(path, "velx, vely, velz", where=where),
-    }
+    grid_sources = cell_sources(path, block_locator(path, ncell))
     # cell sizes and densities first (the masses are made of them)
     check_gas(
         {

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dcaf_extract.snapshot.validation import Source, check_gas
+from dcaf_extract.snapshot.validation import check_gas
 
 from ..snapshot import GasData, SnapshotValueError
 from .flash import (
@@ -25,7 +25,7 @@ from .flash import (
     domain_pc,
     open_file,
 )
-from .flash_cells import VELOCITY_VARIABLES, block_locator, has_velocities
+from .flash_cells import VELOCITY_VARIABLES, block_locator, cell_sources, has_velocities
 
 __all__ = ["GridChunks", "grid_chunks"]
 
@@ -102,15 +102,7 @@ class GridChunks:
                     vel /= KMS_CMS
                 dens = raw["dens"]
                 start = first * ncell
-                chunk_where = _shifted(where, start)
-                sources = {
-                    "position": Source(path, "bounding box", where=chunk_where),
-                    "smoothing_length": Source(path, "bounding box", where=chunk_where),
-                    "density": Source(path, "dens", where=chunk_where),
-                    "mass": Source(path, "dens", where=chunk_where),
-                    "potential": Source(path, "gpot", where=chunk_where),
-                    "velocity": Source(path, "velx, vely, velz", where=chunk_where),
-                }
+                sources = cell_sources(path, _shifted(where, start))
                 if self.check:
                     check_gas(
                         {

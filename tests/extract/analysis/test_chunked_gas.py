@@ -50,6 +50,17 @@ def series_dir(tmp_path_factory):
     return out
 
 
+def _context():
+    """The per-snapshot work's inputs for the test cloud (R_pl0 4 pc, region 9 pc)."""
+    return {
+        "radii": np.array([0.8, 1.6, 2.5, 4.0, 6.0]),
+        "r_cal": 7.0,
+        "edges": equal_volume_edges(9.0),
+        "r_pl0": 4.0,
+        "enclosed_t0": np.array([100.0, 600.0, 1500.0, 3500.0, 6000.0]),
+    }
+
+
 def _close(a, b, rtol, what):
     a, b = np.asarray(a), np.asarray(b)
     assert a.shape == b.shape and a.dtype.kind == b.dtype.kind, what
@@ -72,14 +83,7 @@ def test_the_chunked_analysis_gives_the_whole_reads_results(series_dir, spread):
     c = shrinking_sphere_center(snap.gas.position, snap.gas.mass)
     c_chunks = center_sweep.sweep_center(chunks, n=chunks.n)
     np.testing.assert_allclose(c_chunks, c, rtol=0, atol=1e-12 * np.abs(c).max())
-    ctx = {
-        "radii": np.array([0.8, 1.6, 2.5, 4.0, 6.0]),
-        "r_cal": 7.0,
-        "edges": equal_volume_edges(9.0),
-        "r_pl0": 4.0,
-        "enclosed_t0": np.array([100.0, 600.0, 1500.0, 3500.0, 6000.0]),
-        "region_curve": np.array([8.0, 9.0, 10.0]),
-    }
+    ctx = {**_context(), "region_curve": np.array([8.0, 9.0, 10.0])}
     whole = ps.analyse_gas_arrays(
         ps.gas_arrays(snap, c, cell_mass="spread" if spread else "points"), **ctx
     )
@@ -105,13 +109,7 @@ def test_torch_chunks_are_the_whole_grids_cells_and_give_its_results(torch_dir):
         np.testing.assert_array_equal(joined, getattr(snap.gas, name), err_msg=name)
     c = shrinking_sphere_center(snap.gas.position, snap.gas.mass)
     np.testing.assert_allclose(center_sweep.sweep_center(chunks, n=chunks.n), c, rtol=1e-14)
-    ctx = {
-        "radii": np.array([0.8, 1.6, 2.5, 4.0, 6.0]),
-        "r_cal": 7.0,
-        "edges": equal_volume_edges(9.0),
-        "r_pl0": 4.0,
-        "enclosed_t0": np.array([100.0, 600.0, 1500.0, 3500.0, 6000.0]),
-    }
+    ctx = _context()
     whole = ps.analyse_gas_arrays(ps.gas_arrays(snap, c), **ctx)  # cells spread: "auto"
     swept = gas_sweep.sweep_gas(chunks, c, time=snap.time, spread=True, **ctx)
     assert set(swept) == set(whole) and bool(whole["bin_spread"])
