@@ -8,7 +8,8 @@ are compared column by column (every float column relative to its largest value)
 
 Usage::
 
-    .venv/bin/python benchmarks/chunked_fixtures.py gizmo_jets gizmo_nofb torch_plt
+    .venv/bin/python benchmarks/chunked_fixtures.py gizmo_jets gizmo_nofb torch_plt \
+        [SERIES_DIR ...]
 """
 
 import argparse
@@ -47,7 +48,9 @@ def largest_difference(a, b):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("fixtures", nargs="+", help="names under tests/fixtures")
+    ap.add_argument(
+        "fixtures", nargs="+", help="names under tests/fixtures, or series directories"
+    )
     args = ap.parse_args()
     memory.FIXED_BYTES, memory.MIN_CHUNK_ROWS = 0, 256
     warnings.simplefilter("ignore")  # the fixtures' fit flags, known
@@ -60,14 +63,13 @@ def main():
           "| largest difference (column) |")  # fmt: skip
     print("|---|---|---|---|")
     for name in args.fixtures:
-        series = SnapshotSeries.open(FIXTURES / name)
+        where = Path(name) if Path(name).is_dir() else FIXTURES / name
+        series = SnapshotSeries.open(where)
         n = max(series.gas_chunks(i, rows=1).n for i in range(len(series)))
         with tempfile.TemporaryDirectory() as tmp:
-            run_extraction(SnapshotSeries.open(FIXTURES / name), Path(tmp) / "w", max_memory=None)
+            run_extraction(SnapshotSeries.open(where), Path(tmp) / "w", max_memory=None)
             chunked.clear()
-            run_extraction(
-                SnapshotSeries.open(FIXTURES / name), Path(tmp) / "c", max_memory=100 * n
-            )
+            run_extraction(SnapshotSeries.open(where), Path(tmp) / "c", max_memory=100 * n)
             d, where = largest_difference(Path(tmp) / "w", Path(tmp) / "c")
         print(f"| {name} | {n} | {len(chunked)} | {d:.1e} ({where}) |")
 
